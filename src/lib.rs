@@ -19,6 +19,7 @@ pub mod problem;
 pub mod scene;
 pub mod simd;
 pub mod solver;
+pub mod twin_multipole;
 pub mod validation;
 
 pub use error::Error;

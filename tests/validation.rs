@@ -2,6 +2,7 @@
 //! two-sphere speeds against RPY, the 3.7° tilt, and the rotation periods of
 //! the vertical square and the cube with their fitted exponents.
 
+use sediment::twin_multipole::{Coefficients, TERMS};
 use sediment::validation::{lattice_scene, orbit_period, pair, power_fit, stimson_jeffery_speed};
 
 #[test]
@@ -22,6 +23,64 @@ fn stimson_jeffery_has_its_known_limits_and_rpy_errs_at_order_l_to_the_minus_4()
             "l = {l}: {rpy} vs {exact}"
         );
     }
+}
+
+#[test]
+fn twin_multipole_reproduces_jeffrey_onishis_coefficients() {
+    // Jeffrey & Onishi (1984) tabulate f_k(λ) of Y^A as polynomials in λ;
+    // at λ = 1 the sums of their coefficients (k = 3 … 6):
+    // 2 + 27/8 + 2, 6 + 81/16 + 18, 63/2 + 243/32 + 63/2,
+    // 4 + 54 + 1241/64 + 81 + 72. A few rational terms of size ≤ 10³:
+    // equal to rounding, 1e-13 relative.
+    let c = Coefficients::new(8);
+    let published = [7.375, 29.0625, 70.59375, 230.390625];
+    for (k, want) in (3..7).zip(published) {
+        let got = c.ya()[k];
+        assert!(
+            (got / want - 1.0).abs() < 1e-13,
+            "f_{k} = {got}, want {want}"
+        );
+    }
+}
+
+#[test]
+fn side_by_side_pair_approaches_rpy_as_the_exact_far_field_says() {
+    let exact = Coefficients::new(TERMS);
+    for l in [8.0f64, 16.0] {
+        let pair_exact = exact.side_by_side(l);
+        let rpy = pair(l, 90.0).unwrap();
+        // RPY's broadside speed 1 + 3/(4l) + 1/(2l³) is the exact mobility
+        // y^a_11 + y^a_12 but for y^a_11's −17/(16 l⁶) (Jeffrey & Onishi
+        // 1984, mobility series); the next term is O(l⁻⁸), a relative
+        // 1/l² = 2% at l = 8 of the l⁻⁶ one: within 3%.
+        let defect = (pair_exact.speed - rpy.fall) * l.powi(6);
+        assert!(
+            (defect / (-17.0 / 16.0) - 1.0).abs() < 0.03,
+            "l = {l}: defect·l⁶ = {defect}"
+        );
+        // The spin is RPY's 3/(4l²) to leading order, same sense (the
+        // facing sides move down); its correction is O(l⁻⁵): relative
+        // 1/l³ < 2e-3 at l ≥ 8.
+        assert!(pair_exact.spin > 0.0);
+        assert!((pair_exact.spin / rpy.spin - 1.0).abs() < 2e-3, "l = {l}");
+    }
+}
+
+#[test]
+fn side_by_side_series_has_converged_where_it_is_tabulated() {
+    // Terms fall as (2/l)^k: at l = 2.5, 0.8^100 ≈ 2e-10 of the leading
+    // term. 100 and TERMS = 150 terms must then agree to 1e-9.
+    let (few, many) = (Coefficients::new(100), Coefficients::new(TERMS));
+    for l in [2.5, 3.0, 4.0] {
+        let (a, b) = (few.side_by_side(l), many.side_by_side(l));
+        assert!((a.speed - b.speed).abs() < 1e-9, "l = {l}");
+        assert!((a.spin - b.spin).abs() < 1e-9, "l = {l}");
+    }
+    // RPY overestimates the broadside speed, by less than the 4.8% of the
+    // line-of-centres case (RPY's broadside error is O(l⁻⁶), not O(l⁻⁴)).
+    let rpy = pair(2.5, 90.0).unwrap().fall;
+    let exact = many.side_by_side(2.5).speed;
+    assert!(rpy > exact && rpy / exact - 1.0 < 0.01, "{rpy} vs {exact}");
 }
 
 #[test]

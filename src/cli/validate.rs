@@ -5,6 +5,7 @@ use super::with_threads;
 use crate::error::Error;
 use crate::problem::{SolveOptions, solve};
 use crate::scene::Scene;
+use crate::twin_multipole::{Coefficients, TERMS};
 use crate::validation::{
     Pair, Positions, fit_profile, height_profile, in_centroid_frame, lattice_fall_speed,
     lattice_scene, orbit_period, pair, power_fit, stimson_jeffery_speed, trajectories,
@@ -33,6 +34,14 @@ const ANGLES: [f64; 3] = [0.0, 45.0, 90.0];
 const SPACINGS: [f64; 4] = [3.0, 4.0, 5.0, 6.0];
 /// Number densities of fig. 42, relative to the spacing-5 lattice.
 const DENSITIES: [f64; 5] = [0.125, 0.5, 1.0, 4.0, 8.0];
+/// Nearest distance of the broadside exact values: the series' terms fall as
+/// (2/l)^k, 0.889¹⁵⁰ ≈ 2·10⁻⁸ at 2.25 (see [`crate::twin_multipole`]).
+const EXACT_BROADSIDE_FROM: f64 = 2.25;
+/// Snapshot times of the vertical square (thesis figs. 19–21): the start, the
+/// upper pair passing the lower one, the square re-formed with its pairs
+/// exchanged. The thesis's t = 12 and 35 in its time unit; ours are at the
+/// same fractions of our half period, 105 (docs/VALIDATION.md, fig. 32).
+const SNAPSHOT_TIMES: [f64; 3] = [0.0, 36.0, 105.0];
 /// Height bins of the planar clouds' profiles over the cloud's height.
 const PROFILE_BINS: f64 = 12.0;
 
@@ -53,25 +62,42 @@ fn validate(out: &Path) -> Result<(), Error> {
             pairs.push(pair(l, theta)?);
         }
     }
-    let mut csv =
-        String::from("l,theta,fall,sideways,spin,tilt_degrees,stimson_jeffery,rpy_error\n");
+    // The exact speeds along the line of centres (Stimson & Jeffery) and
+    // broadside (Jeffrey & Onishi), where their series converge.
+    let broadside = Coefficients::new(TERMS);
+    let exact = |p: &Pair| -> Option<(f64, Option<f64>)> {
+        if p.theta == 0.0 && p.l > 2.0 {
+            Some((stimson_jeffery_speed(p.l), None))
+        } else if p.theta == 90.0 && p.l >= EXACT_BROADSIDE_FROM {
+            let e = broadside.side_by_side(p.l);
+            Some((e.speed, Some(e.spin)))
+        } else {
+            None
+        }
+    };
+    let mut csv = String::from(
+        "l,theta,fall,sideways,spin,tilt_degrees,exact_fall,exact_spin,rpy_fall_error\n",
+    );
     for p in &pairs {
-        let exact = (p.theta == 0.0 && p.l > 2.0).then(|| stimson_jeffery_speed(p.l));
+        let exact = exact(p);
         let _ = writeln!(
             csv,
-            "{},{},{:.6},{:.6},{:.6},{:.3},{},{}",
+            "{},{},{:.6},{:.6},{:.6},{:.3},{},{},{}",
             p.l,
             p.theta,
             p.fall,
             p.sideways,
             p.spin,
             p.tilt,
-            exact.map_or(String::new(), |e| format!("{e:.6}")),
-            exact.map_or(String::new(), |e| format!("{:.2e}", p.fall / e - 1.0)),
+            exact.map_or(String::new(), |(e, _)| format!("{e:.6}")),
+            exact
+                .and_then(|(_, w)| w)
+                .map_or(String::new(), |w| format!("{w:.6}")),
+            exact.map_or(String::new(), |(e, _)| format!("{:.2e}", p.fall / e - 1.0)),
         );
     }
     write(&out.join("pairs.csv"), &csv)?;
-    plot_pairs(&pairs, &out.join("pairs.svg")).map_err(plot_error)?;
+    plot_pairs(&pairs, &broadside, &out.join("pairs.svg")).map_err(plot_error)?;
 
     // Rotation periods.
     let mut square = Vec::new();
@@ -130,6 +156,14 @@ fn validate(out: &Path) -> Result<(), Error> {
             frames
         };
         plot_paths(&frames, caption, &out.join(format!("{name}.svg"))).map_err(plot_error)?;
+        if name == "square_vertical_centroid" {
+            plot_snapshots(
+                &frames,
+                &SNAPSHOT_TIMES,
+                &out.join("square_vertical_snapshots.svg"),
+            )
+            .map_err(plot_error)?;
+        }
     }
 
     // Top views of the horizontal triangle and square with the direction
@@ -236,8 +270,14 @@ fn plot_error(e: Box<dyn std::error::Error>) -> Error {
     Error::Unsupported(format!("drawing a plot failed: {e}"))
 }
 
-/// Fall speed against distance for each angle, with Stimson & Jeffery.
-fn plot_pairs(pairs: &[Pair], path: &Path) -> Result<(), Box<dyn std::error::Error>> {
+/// Fall speed against distance for each angle, with the exact solutions
+/// along the line of centres (Stimson & Jeffery) and broadside (Jeffrey &
+/// Onishi).
+fn plot_pairs(
+    pairs: &[Pair],
+    broadside: &Coefficients,
+    path: &Path,
+) -> Result<(), Box<dyn std::error::Error>> {
     let root = SVGBackend::new(path, (760, 520)).into_drawing_area();
     root.fill(&WHITE)?;
     let mut chart = ChartBuilder::on(&root)
@@ -279,6 +319,15 @@ fn plot_pairs(pairs: &[Pair], path: &Path) -> Result<(), Box<dyn std::error::Err
         .draw_series(LineSeries::new(exact, BLACK.stroke_width(1)))?
         .label("exact, θ = 0° (Stimson & Jeffery 1926)")
         .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], BLACK));
+    let dashed = BLACK.mix(0.6).stroke_width(2);
+    let exact: Vec<(f64, f64)> = (0..=137)
+        .map(|k| EXACT_BROADSIDE_FROM + k as f64 * 0.1)
+        .map(|l| (l, broadside.side_by_side(l).speed))
+        .collect();
+    chart
+        .draw_series(DashedLineSeries::new(exact, 6, 4, dashed))?
+        .label("exact, θ = 90° (Jeffrey & Onishi 1984)")
+        .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], dashed));
     draw_legend(&mut chart, SeriesLabelPosition::UpperLeft)?;
     root.present()?;
     Ok(())
@@ -390,6 +439,59 @@ fn plot_paths(
         chart.draw_series(points.first().map(|&p| Circle::new(p, 5, colour.filled())))?;
     }
     draw_legend(&mut chart, SeriesLabelPosition::UpperRight)?;
+    root.present()?;
+    Ok(())
+}
+
+/// The spheres at the given times, seen along y in the centroid frame, one
+/// panel each, numbered so that the exchange of the pairs can be followed.
+fn plot_snapshots(
+    frames: &[Positions],
+    times: &[f64],
+    path: &Path,
+) -> Result<(), Box<dyn std::error::Error>> {
+    let root = SVGBackend::new(path, (300 * times.len() as u32, 340)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let reach = frames
+        .iter()
+        .flatten()
+        .map(|(_, p)| p[0].abs().max(p[2].abs()))
+        .fold(0.0, f64::max)
+        + 1.5;
+    for (panel, &t) in root.split_evenly((1, times.len())).iter().zip(times) {
+        let Some(frame) = frames.iter().find(|f| (f[0].0 - t).abs() < 1e-9) else {
+            return Err(format!("no frame at t = {t}").into());
+        };
+        let mut chart = ChartBuilder::on(panel)
+            .caption(format!("t = {t}"), ("sans-serif", 16))
+            .margin(10)
+            .x_label_area_size(35)
+            .y_label_area_size(40)
+            .build_cartesian_2d(-reach..reach, -reach..reach)?;
+        chart
+            .configure_mesh()
+            .x_desc("x (sphere radii)")
+            .y_desc("z (sphere radii)")
+            .draw()?;
+        for (i, (_, p)) in frame.iter().enumerate() {
+            let outline: Vec<(f64, f64)> = (0..=48)
+                .map(|k| {
+                    let a = k as f64 / 48.0 * std::f64::consts::TAU;
+                    (p[0] + a.cos(), p[2] + a.sin())
+                })
+                .collect();
+            let colour = Palette99::pick(i).to_rgba();
+            chart.draw_series(std::iter::once(Polygon::new(
+                outline,
+                colour.mix(0.5).filled(),
+            )))?;
+            chart.draw_series(std::iter::once(Text::new(
+                i.to_string(),
+                (p[0] - 0.25, p[2] + 0.4),
+                ("sans-serif", 14),
+            )))?;
+        }
+    }
     root.present()?;
     Ok(())
 }
