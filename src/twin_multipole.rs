@@ -173,20 +173,13 @@ impl Multipoles {
                     for s in 1..=q {
                         let c = binomial[n + s][n + 1];
                         let sf = s as f64;
-                        let up = m.get(&m.p, s, q - s, p as isize - n as isize + 1);
-                        let down = m.get(&m.p, s, q - s, p as isize - n as isize - 1);
-                        let same = m.get(&m.p, s, q - s, p as isize - n as isize);
-                        let v_up = (q >= s + 2)
-                            .then(|| m.get(&m.v, s, q - s - 2, p as isize - n as isize + 1))
-                            .unwrap_or(0.0);
-                        let (q_up, q_same) = if q > s {
-                            (
-                                m.get(&m.q, s, q - s - 1, p as isize - n as isize + 1),
-                                m.get(&m.q, s, q - s - 1, p as isize - n as isize),
-                            )
-                        } else {
-                            (0.0, 0.0)
-                        };
+                        let (rest, shift) = ((q - s) as isize, p as isize - n as isize);
+                        let up = m.get(&m.p, s, rest, shift + 1);
+                        let down = m.get(&m.p, s, rest, shift - 1);
+                        let same = m.get(&m.p, s, rest, shift);
+                        let v_up = m.get(&m.v, s, rest - 2, shift + 1);
+                        let q_up = m.get(&m.q, s, rest - 1, shift + 1);
+                        let q_same = m.get(&m.q, s, rest - 1, shift);
                         let ns = nf * sf;
                         pv += c
                             * ((2.0 * nf + 1.0) / (2.0 * (nf + 1.0))
@@ -213,11 +206,13 @@ impl Multipoles {
         (n * self.side + p) * self.side + q
     }
 
-    /// The entry (n, p, q) of `table`, zero where q (the last index, which
-    /// the recurrences shift down) is negative or out of range.
-    fn get(&self, table: &[f64], n: usize, p: usize, q: isize) -> f64 {
-        match usize::try_from(q) {
-            Ok(q) if n < self.side && p < self.side && q < self.side => table[self.at(n, p, q)],
+    /// The entry (n, p, q) of `table`, zero where p or q (which the
+    /// recurrences shift down) is negative or out of range.
+    fn get(&self, table: &[f64], n: usize, p: isize, q: isize) -> f64 {
+        match (usize::try_from(p), usize::try_from(q)) {
+            (Ok(p), Ok(q)) if n < self.side && p < self.side && q < self.side => {
+                table[self.at(n, p, q)]
+            }
             _ => 0.0,
         }
     }
