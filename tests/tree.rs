@@ -167,3 +167,66 @@ fn one_and_two_threads_give_identical_bits() {
     };
     assert_eq!(run(1), run(2));
 }
+
+#[test]
+fn refitted_tree_equals_a_tree_built_for_the_moved_spheres_when_nothing_is_expanded() {
+    // θ = 0 expands nothing: both are the exact sum, whatever the cells.
+    let p = cloud("[[cloud]]\ncount = 300\ncloud_radius = 20.0\nseed = 4\n");
+    let moved = Particles::from_spheres((0..p.len()).map(|k| {
+        (
+            [p.x[k] + 0.3, p.y[k] - 0.2 * p.z[k] / 20.0, p.z[k]],
+            p.radius[k],
+        )
+    }));
+    let params = TreeParams {
+        theta: 0.0,
+        ..TreeParams::default()
+    };
+    let refit = TreeMobility::new(&p, Blocks::TranslationRotation, params).refit(&moved);
+    let direct = DirectMobility::new(&moved, Blocks::TranslationRotation);
+    let v = loads(&moved, Blocks::TranslationRotation);
+    let (mut a, mut b) = (vec![0.0; v.len()], vec![0.0; v.len()]);
+    refit.apply(&v, &mut a);
+    direct.apply(&v, &mut b);
+    // Pair sums in another order: rounding only, 1e-13 relative.
+    let err = a
+        .iter()
+        .zip(&b)
+        .map(|(x, y)| (x - y).powi(2))
+        .sum::<f64>()
+        .sqrt()
+        / b.iter().map(|y| y * y).sum::<f64>().sqrt();
+    assert!(err < 1e-13, "{err}");
+}
+
+#[test]
+fn runs_with_the_tree_take_the_steps_of_runs_with_exact_sums() {
+    use sediment::dynamics::model::Model;
+    use sediment::dynamics::simulation::{RunOptions, Simulation};
+    use sediment::scene::FarField;
+    // A settling cloud of 3000 for 0.05 time units. A tree rebuilt at every
+    // stage makes the velocity jump by ~ε|U| (|U| ≈ 30 here) wherever a
+    // sphere changes cell, far above the step tolerance 1e-6 × h, and the
+    // step control shrinks the steps to nothing; one refitted tree per step
+    // is smooth within it. Steps within 1.5× of the exact run's.
+    let scene = Scene::parse(
+        "[fluid]\ndensity_ratio = 1.2\nreynolds = 0.0038\n\
+         [run]\nt_end = 0.05\noutput_interval = 0.05\n\
+         [[cloud]]\ncount = 3000\ncloud_radius = 36.0\nmin_gap = 0.1\nseed = 1\n",
+        Path::new("test.toml"),
+    )
+    .unwrap();
+    let steps = |far_field| {
+        let mut options = RunOptions::from_scene(&scene);
+        options.far_field = far_field;
+        let sim = Simulation::new(&scene, Model::choose(&scene), options).unwrap();
+        let mut progress = sim.start();
+        sim.advance(&mut progress, |_, _| Ok(()), || false).unwrap();
+        progress.steps.accepted + progress.steps.rejected
+    };
+    let (exact, tree) = (steps(FarField::Exact), steps(FarField::Tree));
+    assert!(
+        tree as f64 <= 1.5 * exact as f64,
+        "tree {tree} steps, exact {exact}"
+    );
+}

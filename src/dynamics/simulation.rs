@@ -355,10 +355,13 @@ impl<'a> Simulation<'a> {
         } = progress;
         match state {
             State::Overdamped { x } => {
-                let mut f = |y: &[f64]| Ok(self.system.overdamped_velocity(y, work));
+                // With the tree, one structure serves the whole step, and the
+                // first stage is evaluated with it rather than carried over.
+                let step = self.system.step_tree(x);
+                let mut f = |y: &[f64]| Ok(self.system.overdamped_velocity(y, step.as_ref(), work));
                 let k1 = match derivative.take() {
-                    Some(k) => k,
-                    None => f(x)?,
+                    Some(k) if step.is_none() => k,
+                    _ => f(x)?,
                 };
                 let trial = match self.scheme {
                     Scheme::RungeKuttaGill => {
@@ -462,7 +465,7 @@ impl<'a> Simulation<'a> {
             State::Overdamped { x } => {
                 let v = match derivative.take() {
                     Some(v) => v,
-                    None => self.system.overdamped_velocity(x, &mut progress.work),
+                    None => self.system.overdamped_velocity(x, None, &mut progress.work),
                 };
                 let w = if self.model.rotation {
                     self.system

@@ -99,12 +99,29 @@ impl<'a> System<'a> {
         }
     }
 
+    /// The tree of one time step, built at its starting positions `x` and
+    /// refitted at every stage ([`TreeMobility::refit`]) so that the stages
+    /// see one smooth velocity field; `None` with exact pair sums.
+    pub fn step_tree(&self, x: &[f64]) -> Option<TreeMobility> {
+        self.tree
+            .map(|params| TreeMobility::new(&self.particles(x), Blocks::Translation, params))
+    }
+
     /// Overdamped velocities `U = M^tt F` at `x` (PHYSICS.md §5: torque-free
-    /// spheres, so translation needs no rotation blocks).
-    pub fn overdamped_velocity(&self, x: &[f64], stats: &mut WorkStats) -> Vec<f64> {
+    /// spheres, so translation needs no rotation blocks), with the step's
+    /// tree refitted to `x` when one is given.
+    pub fn overdamped_velocity(
+        &self,
+        x: &[f64],
+        step: Option<&TreeMobility>,
+        stats: &mut WorkStats,
+    ) -> Vec<f64> {
         let p = self.particles(x);
         let f = self.external_forces(&p);
-        let op = self.operator(&p, Blocks::Translation);
+        let op = match step {
+            Some(tree) => Operator::Tree(tree.refit(&p)),
+            None => self.operator(&p, Blocks::Translation),
+        };
         let mut u = vec![0.0; f.len()];
         op.apply(&f, &mut u);
         stats.operators += 1;

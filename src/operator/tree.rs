@@ -189,32 +189,14 @@ impl TreeMobility {
         keyed.par_sort_unstable();
         let codes: Vec<u64> = keyed.iter().map(|&(c, _)| c).collect();
         let order: Vec<usize> = keyed.iter().map(|&(_, k)| k).collect();
-        let x: Vec<[f64; 3]> = order
-            .iter()
-            .map(|&k| [particles.x[k], particles.y[k], particles.z[k]])
-            .collect();
-        let a: Vec<f64> = order.iter().map(|&k| particles.radius[k]).collect();
-
+        let (x, a) = sorted_spheres(particles, &order);
         let mut nodes = build(&codes, params.leaf_size.max(1));
-        nodes.par_iter_mut().for_each(|node| {
-            let count = (node.end - node.start) as f64;
-            let mut c = [0.0; 3];
-            for p in &x[node.start..node.end] {
-                add_scaled(&mut c, 1.0 / count, *p);
-            }
-            node.centre = c;
-            node.radius = x[node.start..node.end]
-                .iter()
-                .map(|p| dot(sub(*p, c), sub(*p, c)).sqrt())
-                .fold(0.0, f64::max);
-            node.max_sphere = a[node.start..node.end].iter().copied().fold(0.0, f64::max);
-        });
+        fit_nodes(&mut nodes, &x, &a);
         let leaves: Vec<usize> = (0..nodes.len())
             .filter(|&k| nodes[k].children == 0)
             .collect();
         // The interaction lists and the overlapping pairs (an R*-tree query)
         // are independent: build them side by side.
-        let sorted = Particles::from_spheres(x.iter().zip(&a).map(|(p, &r)| (*p, r)));
         let (lists, overlaps): (Vec<(Vec<u32>, Vec<u32>)>, _) = rayon::join(
             || {
                 leaves
@@ -222,7 +204,7 @@ impl TreeMobility {
                     .map(|&leaf| interaction_lists(&nodes, leaf, params.theta))
                     .collect()
             },
-            || OverlapLists::new(&sorted),
+            || overlap_lists(&x, &a),
         );
         let (mut far, mut near) = (Vec::new(), Vec::new());
         let (mut far_ranges, mut near_ranges) = (Vec::new(), Vec::new());
@@ -234,37 +216,7 @@ impl TreeMobility {
             near_ranges.push((near.len(), near.len() + nl.len()));
             near.extend(nl);
         }
-        let padding = SourceBlock {
-            x: [FAR_AWAY; WIDTH],
-            y: [FAR_AWAY; WIDTH],
-            z: [FAR_AWAY; WIDTH],
-            ..Default::default()
-        };
-        let mut source_blocks = Vec::new();
-        let mut block_ranges = vec![(0, 0); nodes.len()];
-        let mut slots = Vec::new();
-        for &leaf in &leaves {
-            let first = source_blocks.len();
-            let (start, end) = (nodes[leaf].start, nodes[leaf].end);
-            for chunk_start in (start..end).step_by(WIDTH) {
-                let mut b = padding;
-                for l in 0..WIDTH {
-                    let j = chunk_start + l;
-                    if j < end {
-                        b.x[l] = x[j][0];
-                        b.y[l] = x[j][1];
-                        b.z[l] = x[j][2];
-                        b.radius[l] = a[j];
-                        b.radius2[l] = a[j] * a[j];
-                        slots.push(Some(j));
-                    } else {
-                        slots.push(None);
-                    }
-                }
-                source_blocks.push(b);
-            }
-            block_ranges[leaf] = (first, source_blocks.len());
-        }
+        let (source_blocks, block_ranges, slots) = pack_leaves(&nodes, &leaves, &x, &a);
         Self {
             blocks,
             params,
@@ -277,6 +229,41 @@ impl TreeMobility {
             far,
             near_ranges,
             near,
+            source_blocks,
+            block_ranges,
+            slots,
+            overlaps,
+        }
+    }
+
+    /// The same tree for the same spheres moved to the positions of
+    /// `particles`: the cells (as sets of spheres) and the interaction lists
+    /// are kept, the expansion centres, the leaves' packed sources and the
+    /// overlapping pairs are recomputed. Within a time step the velocity is
+    /// then a smooth function of the positions; a tree rebuilt at every
+    /// stage jumps by about ε|U| wherever a sphere changes cell, which the
+    /// step-size control reads as error. The lists were drawn for the old
+    /// positions, so the accuracy holds while the spheres move little
+    /// against the cells' sizes (one step).
+    pub fn refit(&self, particles: &Particles) -> Self {
+        assert_eq!(particles.len(), self.order.len(), "refit keeps the spheres");
+        let (x, a) = sorted_spheres(particles, &self.order);
+        let mut nodes = self.nodes.clone();
+        fit_nodes(&mut nodes, &x, &a);
+        let overlaps = overlap_lists(&x, &a);
+        let (source_blocks, block_ranges, slots) = pack_leaves(&nodes, &self.leaves, &x, &a);
+        Self {
+            blocks: self.blocks,
+            params: self.params,
+            order: self.order.clone(),
+            x,
+            a,
+            nodes,
+            leaves: self.leaves.clone(),
+            far_ranges: self.far_ranges.clone(),
+            far: self.far.clone(),
+            near_ranges: self.near_ranges.clone(),
+            near: self.near.clone(),
             source_blocks,
             block_ranges,
             slots,
@@ -537,6 +524,82 @@ fn bounding_cube(p: &Particles) -> ([f64; 3], f64) {
         .max(1e-300)
         * (1.0 + 1e-12);
     ([axes[0].0, axes[1].0, axes[2].0], side)
+}
+
+/// Centres and radii in the sorted order.
+fn sorted_spheres(particles: &Particles, order: &[usize]) -> (Vec<[f64; 3]>, Vec<f64>) {
+    let x = order
+        .iter()
+        .map(|&k| [particles.x[k], particles.y[k], particles.z[k]])
+        .collect();
+    let a = order.iter().map(|&k| particles.radius[k]).collect();
+    (x, a)
+}
+
+/// Every node's expansion centre (the centroid of its sphere centres), its
+/// reach from that centre and its largest sphere.
+fn fit_nodes(nodes: &mut [Node], x: &[[f64; 3]], a: &[f64]) {
+    nodes.par_iter_mut().for_each(|node| {
+        let count = (node.end - node.start) as f64;
+        let mut c = [0.0; 3];
+        for p in &x[node.start..node.end] {
+            add_scaled(&mut c, 1.0 / count, *p);
+        }
+        node.centre = c;
+        node.radius = x[node.start..node.end]
+            .iter()
+            .map(|p| dot(sub(*p, c), sub(*p, c)).sqrt())
+            .fold(0.0, f64::max);
+        node.max_sphere = a[node.start..node.end].iter().copied().fold(0.0, f64::max);
+    });
+}
+
+/// The overlapping pairs of the sorted spheres.
+fn overlap_lists(x: &[[f64; 3]], a: &[f64]) -> OverlapLists {
+    OverlapLists::new(&Particles::from_spheres(
+        x.iter().zip(a).map(|(p, &r)| (*p, r)),
+    ))
+}
+
+/// The leaves' spheres as the vector loop reads them: the blocks, each
+/// node's range of them, and the sorted sphere of every lane.
+type PackedLeaves = (Vec<SourceBlock>, Vec<(usize, usize)>, Vec<Option<usize>>);
+
+/// Every leaf's spheres packed in blocks of [`WIDTH`] (padded per leaf with
+/// far-away dummies).
+fn pack_leaves(nodes: &[Node], leaves: &[usize], x: &[[f64; 3]], a: &[f64]) -> PackedLeaves {
+    let padding = SourceBlock {
+        x: [FAR_AWAY; WIDTH],
+        y: [FAR_AWAY; WIDTH],
+        z: [FAR_AWAY; WIDTH],
+        ..Default::default()
+    };
+    let mut source_blocks = Vec::new();
+    let mut block_ranges = vec![(0, 0); nodes.len()];
+    let mut slots = Vec::new();
+    for &leaf in leaves {
+        let first = source_blocks.len();
+        let (start, end) = (nodes[leaf].start, nodes[leaf].end);
+        for chunk_start in (start..end).step_by(WIDTH) {
+            let mut b = padding;
+            for l in 0..WIDTH {
+                let j = chunk_start + l;
+                if j < end {
+                    b.x[l] = x[j][0];
+                    b.y[l] = x[j][1];
+                    b.z[l] = x[j][2];
+                    b.radius[l] = a[j];
+                    b.radius2[l] = a[j] * a[j];
+                    slots.push(Some(j));
+                } else {
+                    slots.push(None);
+                }
+            }
+            source_blocks.push(b);
+        }
+        block_ranges[leaf] = (first, source_blocks.len());
+    }
+    (source_blocks, block_ranges, slots)
 }
 
 /// The octree over the Morton-sorted `codes`, breadth first so that every
