@@ -6,14 +6,17 @@
 //! [`scene`] → forces ([`dynamics`]) → [`operator`] (built from [`kernel`]) →
 //! [`solver`] → [`output`].
 
+pub mod benchmark;
 pub mod cli;
 pub mod dynamics;
 pub mod error;
 pub mod kernel;
+pub mod memory;
 pub mod neighbors;
 pub mod operator;
 pub mod output;
 pub mod particles;
+pub mod plot;
 pub mod precondition;
 pub mod problem;
 pub mod scene;

@@ -19,7 +19,7 @@
 //!   is exact on the coarse space (`Zᵀ M P Z = Zᵀ Z`, a Galerkin coarse
 //!   solve) and the self-resistance scaling `D` on the rest. Measured on
 //!   random clouds of 1000 spheres at φ = 5%: 58 → 30 GMRES iterations
-//!   (docs/PERFORMANCE.md). `E` costs one pass over all pairs and a Cholesky
+//!   (docs/PERFORMANCE_HISTORY.md). `E` costs one pass over all pairs and a Cholesky
 //!   factorisation of size 3 × groups, both once per configuration.
 
 use crate::kernel;

@@ -182,7 +182,7 @@ mod avx2 {
         /// divide. (A single-precision `vrsqrtps` estimate refined by three
         /// Newton steps was measured 1.4× slower on this machine's Zen-class
         /// cores, whose multiply pipes are the loop's bottleneck; see
-        /// docs/PERFORMANCE.md.) `x = 0` gives +∞, which callers mask.
+        /// docs/PERFORMANCE_HISTORY.md.) `x = 0` gives +∞, which callers mask.
         #[inline(always)]
         fn inv_sqrt(self) -> Self {
             Self(unsafe { _mm256_div_pd(_mm256_set1_pd(1.0), _mm256_sqrt_pd(self.0)) })

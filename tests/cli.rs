@@ -257,3 +257,73 @@ fn flow_field_of_one_sphere_is_the_rpy_field_of_its_weight() {
     // Inside the sphere the fluid moves with it.
     assert!((at(0.0, 0.0) + 1.0).abs() < 1e-14);
 }
+
+#[test]
+fn flow_writes_png_when_asked() {
+    let png = temp("flow.png");
+    let o = sediment(&[
+        "flow",
+        &scenario("one_sphere.toml"),
+        "--out",
+        png.to_str().unwrap(),
+        "--grid",
+        "5",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let bytes = std::fs::read(&png).unwrap();
+    assert!(bytes.starts_with(b"\x89PNG\r\n\x1a\n"), "not a PNG");
+}
+
+#[test]
+fn bench_quick_writes_the_whole_report_with_its_plots() {
+    let dir = temp("bench");
+    let o = sediment(&[
+        "bench",
+        "--quick",
+        "--no-python",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let md = std::fs::read_to_string(dir.join("PERFORMANCE.md")).unwrap();
+    for heading in [
+        "## Resistance problem: GMRES against dense LU",
+        "## GMRES iterations against N and volume fraction",
+        "## Speed against error: the far-field tree",
+        "## Speed against error: the GMRES tolerance",
+        "## Scaling runs: `sediment run`",
+        "## Hard cases",
+        "## Against what a user would pick instead",
+    ] {
+        assert!(md.contains(heading), "missing {heading}");
+    }
+    // Every table names the command, the machine's CPU, threads and date.
+    let tables = md.lines().filter(|l| l.starts_with("| --- |")).count();
+    let stamps = md
+        .lines()
+        .filter(|l| l.starts_with("*`sediment bench") && l.contains(" threads, "))
+        .count();
+    assert!(
+        tables >= 9 && stamps == tables,
+        "{tables} tables, {stamps} stamps"
+    );
+    // Every plot the report shows exists as SVG and as PNG.
+    let mut plots = 0;
+    for (at, _) in md.match_indices("](performance/") {
+        let name = &md[at + 2..];
+        let name = &name[..name.find(')').unwrap()];
+        let path = dir.join(name);
+        let bytes = std::fs::read(&path).unwrap_or_else(|_| panic!("missing {name}"));
+        if name.ends_with(".png") {
+            assert!(
+                bytes.starts_with(b"\x89PNG\r\n\x1a\n"),
+                "{name} is not a PNG"
+            );
+            plots += 1;
+        } else {
+            assert!(String::from_utf8_lossy(&bytes).contains("<svg"), "{name}");
+        }
+    }
+    assert!(plots >= 7, "{plots} plots");
+    assert!(md.contains("Skipped (`--no-python`)"));
+}

@@ -6,7 +6,7 @@
 
 mod common;
 
-use common::hard_cases::resistance_cases;
+use sediment::benchmark::hard_cases::resistance_cases;
 use sediment::dynamics::model::Model;
 use sediment::dynamics::simulation::{RunOptions, Simulation};
 use sediment::operator::far_field::tree_for_accuracy;

@@ -1,7 +1,7 @@
 //! The hard configurations of issue 7, as scene texts, shared by
-//! `tests/hard_cases.rs` (which asserts) and `benches/hard_cases.rs` (which
-//! reports iterations and times). Every scene asks for rotation, so the
-//! resistance problems are the full 6N ones.
+//! `tests/hard_cases.rs` (which asserts) and `sediment bench` (which reports
+//! iterations and times, [`super::hard`]). Every scene asks for rotation, so
+//! the resistance problems are the full 6N ones.
 
 /// A named hard configuration.
 pub struct Case {

@@ -1,4 +1,4 @@
-//! `sediment flow SCENE --out FILE.svg`: the fluid velocity on the plane
+//! `sediment flow SCENE --out FILE.svg|FILE.png`: the fluid velocity on the plane
 //! y = const around the scene's spheres (thesis figs. 4, 40, 41).
 //!
 //! Outside the spheres the field is the RPY field of each sphere's force,
@@ -29,7 +29,7 @@ pub enum Frame {
 pub struct FlowArgs {
     /// Scene file (TOML, INTERFACE.md).
     scene: PathBuf,
-    /// The plot (SVG).
+    /// The plot: PNG if the name ends in .png, SVG otherwise.
     #[arg(long)]
     out: PathBuf,
     /// Also the sampled field as CSV: x,z,ux,uy,uz.
@@ -206,7 +206,43 @@ fn draw(
     let aspect = (z_hi - z_lo) / (x_hi - x_lo);
     let width = 760u32;
     let height = ((width as f64 - 75.0) * aspect + 90.0).clamp(300.0, 1400.0) as u32;
-    let root = SVGBackend::new(path, (width, height)).into_drawing_area();
+    crate::plot::register_fonts();
+    let size = (width, height);
+    match path.extension().and_then(|e| e.to_str()) {
+        Some(e) if e.eq_ignore_ascii_case("png") => draw_on(
+            BitMapBackend::new(path, size).into_drawing_area(),
+            scene,
+            samples,
+            step,
+            window,
+            y,
+            title,
+        ),
+        _ => draw_on(
+            SVGBackend::new(path, size).into_drawing_area(),
+            scene,
+            samples,
+            step,
+            window,
+            y,
+            title,
+        ),
+    }
+}
+
+fn draw_on<DB: DrawingBackend>(
+    root: DrawingArea<DB, plotters::coord::Shift>,
+    scene: &Scene,
+    samples: &[([f64; 2], [f64; 3])],
+    step: f64,
+    window: [f64; 4],
+    y: f64,
+    title: &str,
+) -> Result<(), Box<dyn std::error::Error>>
+where
+    DB::ErrorType: 'static,
+{
+    let [x_lo, x_hi, z_lo, z_hi] = window;
     root.fill(&WHITE)?;
     let mut chart = ChartBuilder::on(&root)
         .caption(title, ("sans-serif", 16))

@@ -1,5 +1,6 @@
 //! The command line (INTERFACE.md): argument parsing and the commands.
 
+mod bench;
 mod flow;
 mod run;
 mod solve;
@@ -31,8 +32,11 @@ enum Command {
     /// solution) and rotation periods: tables and plots (docs/VALIDATION.md).
     Validate(validate::ValidateArgs),
     /// The fluid velocity on a plane around the spheres, drawn as arrows
-    /// (SVG), in the lab or the centroid frame.
+    /// (SVG or PNG), in the lab or the centroid frame.
     Flow(flow::FlowArgs),
+    /// The benchmark report: GMRES against LU, speed against error,
+    /// `sediment run` scaling, hard cases (docs/PERFORMANCE.md).
+    Bench(bench::BenchArgs),
 }
 
 /// Runs the parsed command line.
@@ -42,6 +46,7 @@ pub fn run(cli: Cli) -> Result<(), Error> {
         Command::Run(args) => run::run(args),
         Command::Validate(args) => validate::run(args),
         Command::Flow(args) => flow::run(args),
+        Command::Bench(args) => bench::run(args),
     }
 }
 

@@ -3,6 +3,7 @@
 
 use super::with_threads;
 use crate::error::Error;
+use crate::plot::{plot_error, register_fonts};
 use crate::problem::{SolveOptions, solve};
 use crate::scene::Scene;
 use crate::twin_multipole::{Coefficients, TERMS};
@@ -50,6 +51,7 @@ pub fn run(args: ValidateArgs) -> Result<(), Error> {
         path: args.out.clone(),
         source,
     })?;
+    register_fonts();
     let (result, _) = with_threads(args.threads, || validate(&args.out))?;
     result
 }
@@ -264,10 +266,6 @@ fn write(path: &Path, text: &str) -> Result<(), Error> {
         path: path.to_path_buf(),
         source,
     })
-}
-
-fn plot_error(e: Box<dyn std::error::Error>) -> Error {
-    Error::Unsupported(format!("drawing a plot failed: {e}"))
 }
 
 /// Fall speed against distance for each angle, with the exact solutions

@@ -12,7 +12,7 @@ use crate::solver::LinearOperator;
 use serde::Serialize;
 
 /// `far_field = "auto"` takes the tree from this many spheres on. Measured
-/// (docs/PERFORMANCE.md, `cargo bench --bench tree`): at 2·10³ spheres the
+/// (docs/PERFORMANCE_HISTORY.md and `sediment bench`): at 2·10³ spheres the
 /// direct sum is several times faster than the tree, at 5·10⁴ the tree is
 /// ten times faster; the two cross between 10⁴ and 2·10⁴.
 pub const TREE_FROM: usize = 20_000;

@@ -135,6 +135,9 @@ pub struct RunSummary<'a> {
     pub contact_stiffness: f64,
     pub wall_seconds: f64,
     pub threads: usize,
+    /// The process's peak resident memory (VmHWM), MiB; `None` where
+    /// /proc/self/status cannot be read.
+    pub peak_memory_mib: Option<f64>,
 }
 
 impl<'a> RunSummary<'a> {
@@ -182,6 +185,7 @@ impl<'a> RunSummary<'a> {
             contact_stiffness: scene.physics.stiffness,
             wall_seconds,
             threads,
+            peak_memory_mib: crate::memory::peak_mib(),
         }
     }
 }

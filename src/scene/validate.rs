@@ -146,7 +146,7 @@ impl Checker<'_> {
 }
 
 /// The most spheres a scene may hold: the tree operator alone needs about
-/// 1.3 GB per million spheres (docs/PERFORMANCE.md), 130 GB at 10⁸, so the
+/// 1.3 GB per million spheres (docs/PERFORMANCE.md, tree scaling), 130 GB at 10⁸, so the
 /// cap costs no real scene and turns an absurd count into an error instead
 /// of an allocation failure.
 pub const MAX_SPHERES: u64 = 100_000_000;

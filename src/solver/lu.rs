@@ -1,7 +1,7 @@
 //! Dense LU with partial pivoting (faer), factored once and solved many
 //! times: the reference the matrix-free path is checked against.
 //!
-//! The backend was chosen by measurement (docs/PERFORMANCE.md, "Dense LU
+//! The backend was chosen by measurement (docs/PERFORMANCE_HISTORY.md, "Dense LU
 //! backend"): faer's parallel LU against nalgebra's on a 6000 × 6000 system.
 
 use super::SolverError;
@@ -21,10 +21,7 @@ pub struct DenseLu {
 /// Bytes of memory the system reports as available (`MemAvailable` in
 /// /proc/meminfo), or `None` where that cannot be read.
 pub fn available_memory() -> Option<u64> {
-    let info = std::fs::read_to_string("/proc/meminfo").ok()?;
-    let line = info.lines().find(|l| l.starts_with("MemAvailable:"))?;
-    let kib: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
-    Some(kib * 1024)
+    crate::memory::meminfo_bytes("MemAvailable:")
 }
 
 /// Refuses, before anything is allocated, a dense matrix of `needed` bytes

@@ -34,5 +34,3 @@ pub fn random_vector(seed: u64, n: usize) -> Vec<f64> {
 pub fn max_abs(v: &[f64]) -> f64 {
     v.iter().fold(0.0, |m, x| m.max(x.abs()))
 }
-
-pub mod hard_cases;

@@ -1,0 +1,166 @@
+//! Speed against error: the tree over θ and expansion order against the
+//! direct sum, the tree at the accuracy control's choice from 10³ spheres
+//! up, and GMRES over its tolerance against dense LU.
+
+use super::{HeapProbe, cloud, relative_error, rigid_motion, timed};
+use crate::operator::far_field::tree_for_accuracy;
+use crate::operator::{Blocks, DirectMobility, TreeMobility, TreeParams};
+use crate::problem::{Problem, SolveOptions, solve};
+use crate::scene::{FarField, Method};
+use crate::solver::LinearOperator;
+
+/// Volume fraction of the far-field clouds (a dilute cloud, where the far
+/// field is most of the work).
+pub const TREE_FRACTION: f64 = 0.05;
+
+/// Weights plus a 10% pseudo-random sideways part, so that the tree's
+/// sideways error is measured too.
+pub fn settling_loads(n: usize) -> Vec<f64> {
+    let mut v = vec![0.0; 3 * n];
+    for k in 0..n {
+        let h =
+            |m: usize| ((k * 2_654_435_761 + m * 40_503) % 1_000_003) as f64 / 1_000_003.0 - 0.5;
+        v[3 * k] = 0.2 * h(1);
+        v[3 * k + 1] = 0.2 * h(2);
+        v[3 * k + 2] = -1.0;
+    }
+    v
+}
+
+fn product(op: &impl LinearOperator, v: &[f64]) -> (Vec<f64>, f64) {
+    let mut out = vec![0.0; v.len()];
+    let ((), seconds) = timed(|| op.apply(v, &mut out));
+    (out, seconds)
+}
+
+/// One point of the tree's error–time plane.
+#[derive(Clone, Debug)]
+pub struct TreePoint {
+    pub n: usize,
+    pub order: u8,
+    pub theta: f64,
+    pub build_seconds: f64,
+    pub product_seconds: f64,
+    pub direct_seconds: f64,
+    /// Relative 2-norm error of all velocities against the direct sum.
+    pub error: f64,
+}
+
+/// The tree at every (order, θ) on a cloud of `n` (translation, 3N).
+pub fn tree_pareto(n: usize, orders: &[u8], thetas: &[f64]) -> Vec<TreePoint> {
+    let p = cloud(n, TREE_FRACTION, 1).particles;
+    let v = settling_loads(n);
+    let (exact, direct_seconds) = product(&DirectMobility::new(&p, Blocks::Translation), &v);
+    let mut points = Vec::new();
+    for &order in orders {
+        for &theta in thetas {
+            let params = TreeParams {
+                theta,
+                order,
+                ..TreeParams::default()
+            };
+            let (tree, build_seconds) =
+                timed(|| TreeMobility::new(&p, Blocks::Translation, params));
+            let (u, product_seconds) = product(&tree, &v);
+            points.push(TreePoint {
+                n,
+                order,
+                theta,
+                build_seconds,
+                product_seconds,
+                direct_seconds,
+                error: relative_error(&u, &exact),
+            });
+        }
+    }
+    points
+}
+
+/// The tree as the accuracy control chooses it, at one size.
+#[derive(Clone, Debug)]
+pub struct TreeScale {
+    pub n: usize,
+    pub theta: f64,
+    /// The accuracy control: θ from the θ³ law and sampled checks.
+    pub choose_seconds: f64,
+    /// Building the chosen tree alone.
+    pub build_seconds: f64,
+    pub product_seconds: f64,
+    pub direct_seconds: Option<f64>,
+    /// Against the direct sum where it ran, else the control's estimate
+    /// from 64 sampled spheres.
+    pub error: f64,
+    pub error_exact: bool,
+    pub peak_mib: f64,
+}
+
+pub fn tree_scaling(n: usize, accuracy: f64, direct: bool) -> TreeScale {
+    let p = cloud(n, TREE_FRACTION, 1).particles;
+    let v = settling_loads(n);
+    let probe = HeapProbe::start();
+    let ((tree, report), choose_seconds) =
+        timed(|| tree_for_accuracy(&p, Blocks::Translation, accuracy, &[&v], String::new()));
+    let (rebuilt, build_seconds) =
+        timed(|| TreeMobility::new(&p, Blocks::Translation, tree.params()));
+    drop(rebuilt);
+    let (u, product_seconds) = product(&tree, &v);
+    let peak_mib = probe.peak_mib();
+    let (error, error_exact, direct_seconds) = if direct {
+        let (exact, seconds) = product(&DirectMobility::new(&p, Blocks::Translation), &v);
+        (relative_error(&u, &exact), true, Some(seconds))
+    } else {
+        (report.estimated_error.unwrap_or(f64::NAN), false, None)
+    };
+    TreeScale {
+        n,
+        theta: report.theta.unwrap_or(f64::NAN),
+        choose_seconds,
+        build_seconds,
+        product_seconds,
+        direct_seconds,
+        error,
+        error_exact,
+        peak_mib,
+    }
+}
+
+/// One GMRES tolerance on the resistance problem.
+#[derive(Clone, Debug)]
+pub struct TolerancePoint {
+    pub n: usize,
+    pub tolerance: f64,
+    pub iterations: usize,
+    pub seconds: f64,
+    /// ‖F − F_LU‖/‖F_LU‖.
+    pub error: f64,
+}
+
+/// GMRES (direct sum) at each tolerance against LU's forces, 6N.
+pub fn gmres_tolerance(n: usize, fraction: f64, tolerances: &[f64]) -> Vec<TolerancePoint> {
+    let mut scene = cloud(n, fraction, 7);
+    rigid_motion(&mut scene);
+    let mut options = SolveOptions::from_scene(&scene);
+    options.problem = Problem::Resistance;
+    options.rotation = true;
+    options.far_field = FarField::Exact;
+    options.method = Method::Lu;
+    let Ok(reference) = solve(&scene, &options) else {
+        return Vec::new();
+    };
+    options.method = Method::Gmres;
+    tolerances
+        .iter()
+        .filter_map(|&tolerance| {
+            options.gmres.tolerance = tolerance;
+            let (solution, seconds) = timed(|| solve(&scene, &options));
+            let solution = solution.ok()?;
+            Some(TolerancePoint {
+                n,
+                tolerance,
+                iterations: solution.stats.iterations,
+                seconds,
+                error: relative_error(&solution.loads, &reference.loads),
+            })
+        })
+        .collect()
+}

@@ -1,0 +1,958 @@
+//! docs/PERFORMANCE.md and its plots from one run of every measurement of
+//! this module's siblings, on the sizes of a [`Sets`] (the default set, or
+//! `--quick` for a smoke run).
+
+use super::accuracy::{TreePoint, TreeScale, gmres_tolerance, tree_pareto, tree_scaling};
+use super::hard::{cluster_row, resistance_rows, stokes_rows};
+use super::resistance::{
+    Path as SolverPath, SolveRow, compare, crossover, lu_extrapolated, lu_memory_limit,
+};
+use super::scaling::{RUN_FRACTION, run_cloud};
+use super::{Machine, python};
+use crate::error::Error;
+use crate::operator::Blocks;
+use crate::plot::{LinePlot, Series};
+use crate::validation::power_fit;
+use std::fmt::Write as _;
+use std::path::Path;
+use std::time::Instant;
+
+/// The sizes measured. Chosen so that the default set takes well under 20
+/// minutes on 2 cores and the quick set about a minute.
+pub struct Sets {
+    pub name: &'static str,
+    /// Sizes solved by LU and GMRES (direct), 3N and 6N.
+    pub lu_3n: Vec<usize>,
+    pub lu_6n: Vec<usize>,
+    /// Larger sizes for GMRES alone (direct sum).
+    pub gmres_3n: Vec<usize>,
+    pub gmres_6n: Vec<usize>,
+    /// Sizes for GMRES with the tree (3N): beside LU (for its error), and
+    /// beside GMRES on the direct sum or alone.
+    pub tree_with_lu: Vec<usize>,
+    pub tree_gmres: Vec<usize>,
+    /// Volume fraction of the GMRES–LU comparison.
+    pub fraction: f64,
+    /// Iterations against volume fraction: fractions and sizes (6N).
+    pub fractions: Vec<f64>,
+    pub fraction_sizes: Vec<usize>,
+    /// GMRES tolerance study: size (6N, against LU) and tolerances.
+    pub tolerance_n: usize,
+    pub tolerances: Vec<f64>,
+    /// Tree error against time: sizes, orders, θ.
+    pub pareto_sizes: Vec<usize>,
+    pub orders: Vec<u8>,
+    pub thetas: Vec<f64>,
+    /// Tree at the accuracy control's θ: sizes, and the largest with the
+    /// direct sum for the true error.
+    pub tree_sizes: Vec<usize>,
+    pub tree_direct_up_to: usize,
+    /// `sediment run` clouds: (N, simulated span).
+    pub runs: Vec<(usize, f64)>,
+    /// Sparse spheres around the hard cases' tight cluster.
+    pub cluster_sparse: usize,
+    pub stokes: Vec<f64>,
+    /// scipy LU sizes, numpy direct-sum sizes, FMM3D sizes (among
+    /// `tree_sizes`).
+    pub python_lu: Vec<usize>,
+    pub python_direct: Vec<usize>,
+    pub python_fmm: Vec<usize>,
+}
+
+impl Sets {
+    pub fn default_set() -> Self {
+        Self {
+            name: "default",
+            lu_3n: vec![25, 50, 100, 200, 500, 1000, 2000, 4000],
+            lu_6n: vec![25, 50, 100, 200, 500, 1000, 2000],
+            gmres_3n: vec![10_000, 20_000],
+            gmres_6n: vec![5_000, 10_000],
+            tree_with_lu: vec![2000, 4000],
+            tree_gmres: vec![20_000, 50_000],
+            fraction: 0.1,
+            fractions: vec![0.01, 0.1, 0.3],
+            fraction_sizes: vec![100, 300, 1000, 3000, 10_000],
+            tolerance_n: 1000,
+            tolerances: vec![1e-2, 1e-3, 1e-4, 1e-5, 1e-6, 1e-8, 1e-10, 1e-12],
+            pareto_sizes: vec![10_000, 100_000],
+            orders: vec![0, 1, 2],
+            thetas: vec![0.3, 0.4, 0.5, 0.6, 0.7, 0.8],
+            tree_sizes: vec![1_000, 10_000, 100_000, 1_000_000],
+            tree_direct_up_to: 100_000,
+            runs: vec![(1_000, 0.5), (10_000, 0.05), (100_000, 0.01)],
+            cluster_sparse: 99_000,
+            stokes: vec![1e-6, 1e-3, 1e-1, 1.0, 10.0],
+            python_lu: vec![3000, 6000],
+            python_direct: vec![1000, 5000],
+            python_fmm: vec![10_000, 100_000],
+        }
+    }
+
+    pub fn quick() -> Self {
+        Self {
+            name: "quick",
+            lu_3n: vec![25, 50, 100, 200],
+            lu_6n: vec![25, 50, 100],
+            gmres_3n: vec![1000],
+            gmres_6n: vec![500],
+            tree_with_lu: vec![200],
+            tree_gmres: vec![1000],
+            fraction: 0.1,
+            fractions: vec![0.01, 0.1, 0.3],
+            fraction_sizes: vec![100, 300],
+            tolerance_n: 200,
+            tolerances: vec![1e-3, 1e-6, 1e-10],
+            pareto_sizes: vec![10_000],
+            orders: vec![2],
+            thetas: vec![0.4, 0.6],
+            tree_sizes: vec![1_000, 10_000],
+            tree_direct_up_to: 10_000,
+            runs: vec![(200, 0.5), (1_000, 0.1)],
+            cluster_sparse: 19_000,
+            stokes: vec![1e-3, 1.0],
+            python_lu: vec![1000],
+            python_direct: vec![1000],
+            python_fmm: vec![10_000],
+        }
+    }
+}
+
+/// Markdown and plots being written, with the stamp every table carries.
+struct Report<'a> {
+    md: String,
+    dir: &'a Path,
+    stamp: String,
+    clock: Instant,
+}
+
+impl Report<'_> {
+    fn section(&mut self, title: &str) {
+        eprintln!(
+            "bench: [{:>6.1} s] {title}",
+            self.clock.elapsed().as_secs_f64()
+        );
+        let _ = write!(self.md, "\n## {title}\n\n");
+    }
+
+    fn text(&mut self, text: &str) {
+        let _ = writeln!(self.md, "{}\n", text.trim());
+    }
+
+    fn table(&mut self, header: &[&str], rows: &[Vec<String>]) {
+        let _ = writeln!(self.md, "| {} |", header.join(" | "));
+        let _ = writeln!(self.md, "|{}", " --- |".repeat(header.len()));
+        for row in rows {
+            let _ = writeln!(self.md, "| {} |", row.join(" | "));
+        }
+        let _ = writeln!(self.md, "\n*{}*\n", self.stamp);
+    }
+
+    fn plot(&mut self, stem: &str, plot: &LinePlot) -> Result<(), Error> {
+        plot.save(&self.dir.join("performance").join(stem))?;
+        let _ = writeln!(
+            self.md,
+            "![{}](performance/{stem}.svg) ([PNG](performance/{stem}.png))\n",
+            plot.title
+        );
+        Ok(())
+    }
+}
+
+fn secs(s: f64) -> String {
+    if !s.is_finite() {
+        "—".into()
+    } else if s >= 100.0 {
+        format!("{s:.0}")
+    } else if s >= 1.0 {
+        format!("{s:.2}")
+    } else if s >= 1e-3 {
+        format!("{s:.4}")
+    } else {
+        format!("{s:.1e}")
+    }
+}
+
+fn sci(v: f64) -> String {
+    if v.is_finite() {
+        format!("{v:.1e}")
+    } else {
+        "—".into()
+    }
+}
+
+fn blocks_name(b: Blocks) -> &'static str {
+    match b {
+        Blocks::Translation => "3N",
+        Blocks::TranslationRotation => "6N",
+    }
+}
+
+/// Runs every measurement of `sets` and writes `dir`/PERFORMANCE.md with its
+/// plots in `dir`/performance; `work` holds the runs' scratch files.
+pub fn write(
+    sets: &Sets,
+    machine: &Machine,
+    command: &str,
+    dir: &Path,
+    work: &Path,
+    python: bool,
+) -> Result<(), Error> {
+    let plots = dir.join("performance");
+    std::fs::create_dir_all(&plots).map_err(|source| Error::Io {
+        path: plots.clone(),
+        source,
+    })?;
+    let mut r = Report {
+        md: String::new(),
+        dir,
+        stamp: format!("`{command}` · {}", machine.stamp()),
+        clock: Instant::now(),
+    };
+    let _ = write!(
+        r.md,
+        "# Performance\n\n\
+         Generated by `{command}` ({} set) on {}: every table and plot below \
+         comes from that one run. Regenerate with\n\n    \
+         cargo run --release -- bench --out docs\n\n\
+         (`--quick` for a smoke run of a minute; `--threads` sets the worker \
+         count, 2 by default: the target machine's cores). The machine is \
+         shared, so single timings carry noise of ±25%; comparisons are made \
+         within the run, as ratios. Criterion micro-benchmarks of the kernels \
+         (`cargo bench`) and the history of the speed-ups, measured on an \
+         earlier machine, are in [PERFORMANCE_HISTORY.md](PERFORMANCE_HISTORY.md).\n",
+        sets.name,
+        machine.stamp()
+    );
+    resistance_section(&mut r, sets, machine)?;
+    let tree = accuracy_section(&mut r, sets)?;
+    scaling_section(&mut r, sets, machine, work)?;
+    hard_section(&mut r, sets);
+    python_section(&mut r, sets, machine, work, python, &tree);
+    let _ = writeln!(
+        r.md,
+        "---\n\nThe whole run took {:.0} s.",
+        r.clock.elapsed().as_secs_f64()
+    );
+    let path = dir.join("PERFORMANCE.md");
+    std::fs::write(&path, &r.md).map_err(|source| Error::Io { path, source })
+}
+
+fn resistance_section(r: &mut Report, sets: &Sets, machine: &Machine) -> Result<(), Error> {
+    r.section("Resistance problem: GMRES against dense LU");
+    let fraction = sets.fraction;
+    let mut rows: Vec<SolveRow> = Vec::new();
+    use SolverPath::{GmresDirect, GmresTree, Lu};
+    for (rotation, lu, gmres) in [
+        (false, &sets.lu_3n, &sets.gmres_3n),
+        (true, &sets.lu_6n, &sets.gmres_6n),
+    ] {
+        let tree = |n: &usize, listed: &[usize]| !rotation && listed.contains(n);
+        for n in lu {
+            let paths: &[SolverPath] = if tree(n, &sets.tree_with_lu) {
+                &[Lu, GmresDirect, GmresTree]
+            } else {
+                &[Lu, GmresDirect]
+            };
+            rows.extend(compare(*n, fraction, rotation, paths));
+        }
+        for n in gmres {
+            let paths: &[SolverPath] = if tree(n, &sets.tree_gmres) {
+                &[GmresDirect, GmresTree]
+            } else {
+                &[GmresDirect]
+            };
+            rows.extend(compare(*n, fraction, rotation, paths));
+        }
+        if !rotation {
+            for &n in sets.tree_gmres.iter().filter(|n| !gmres.contains(n)) {
+                rows.extend(compare(n, fraction, false, &[GmresTree]));
+            }
+        }
+    }
+    r.text(&format!(
+        "`M F = U` for a cloud of N unit spheres at random in a ball at volume \
+         fraction {:.0}%, every sphere moving down at unit speed (and, for 6N, \
+         spinning at 0.1 about x). Each time is one whole `problem::solve` call: \
+         LU = dense assembly + faer factorisation + solve; GMRES = operator and \
+         preconditioner set-up + iterations to a relative residual of {:.0e} \
+         (direct sum), or of the tree's accuracy 1e-3 (tree; its residual is \
+         that of the tree's own operator). Memory is the \
+         peak heap memory the call allocated beyond what existed before it \
+         (every allocation is counted). `error` is ‖F − F_ref‖/‖F_ref‖ against \
+         LU on the same cloud, or (marked †) against GMRES on the direct sum at \
+         1e-10 where LU did not run.",
+        fraction * 100.0,
+        super::resistance::GMRES_TOLERANCE
+    ));
+    let table: Vec<Vec<String>> = rows
+        .iter()
+        .map(|row| {
+            vec![
+                row.n.to_string(),
+                blocks_name(row.blocks).into(),
+                row.path.label().into(),
+                secs(row.seconds),
+                if row.path == SolverPath::Lu {
+                    "—".into()
+                } else {
+                    row.iterations.to_string()
+                },
+                sci(row.residual),
+                format!("{:.1}", row.peak_mib),
+                match row.error {
+                    None => "—".into(),
+                    Some((e, SolverPath::Lu)) => sci(e),
+                    Some((e, _)) => format!("{} †", sci(e)),
+                },
+            ]
+        })
+        .collect();
+    r.table(
+        &[
+            "N",
+            "unknowns",
+            "path",
+            "seconds",
+            "GMRES iterations",
+            "residual",
+            "memory MiB",
+            "error",
+        ],
+        &table,
+    );
+    let mut summary = Vec::new();
+    let mut series = Vec::new();
+    let mut memory = Vec::new();
+    for blocks in [Blocks::Translation, Blocks::TranslationRotation] {
+        let limit = lu_memory_limit(machine.memory, blocks);
+        let name = blocks_name(blocks);
+        let crossing = match crossover(&rows, blocks) {
+            Ok(n) => format!("GMRES overtakes LU at N ≈ {n:.0}"),
+            Err(Some(n0)) => format!("GMRES is faster from the smallest size measured, N = {n0}"),
+            Err(None) => "GMRES did not overtake LU at the sizes measured".into(),
+        };
+        let largest_lu = rows
+            .iter()
+            .filter(|x| x.blocks == blocks && x.path == SolverPath::Lu)
+            .map(|x| x.n)
+            .max()
+            .unwrap_or(0);
+        let at_limit = lu_extrapolated(&rows, blocks, limit).unwrap_or(f64::NAN);
+        summary.push(format!(
+            "- **{name}**: {crossing}. LU ran to N = {largest_lu}; its matrix fits \
+             in this machine's memory up to N = {limit} ({:.1} GiB), where c·N³ \
+             from the largest run puts it at {} s ({:.1} h).",
+            (blocks.dim(limit) as f64).powi(2) * 8.0 / (1u64 << 30) as f64,
+            secs(at_limit),
+            at_limit / 3600.0
+        ));
+        for path in [
+            SolverPath::Lu,
+            SolverPath::GmresDirect,
+            SolverPath::GmresTree,
+        ] {
+            let points: Vec<(f64, f64)> = rows
+                .iter()
+                .filter(|x| x.blocks == blocks && x.path == path)
+                .map(|x| (x.n as f64, x.seconds))
+                .collect();
+            let mem: Vec<(f64, f64)> = rows
+                .iter()
+                .filter(|x| x.blocks == blocks && x.path == path)
+                .map(|x| (x.n as f64, x.peak_mib.max(0.05)))
+                .collect();
+            if !points.is_empty() {
+                series.push(Series::new(format!("{}, {name}", path.label()), points));
+                memory.push(Series::new(format!("{}, {name}", path.label()), mem));
+            }
+        }
+        if largest_lu > 0 {
+            let steps = 12;
+            let extrapolated: Vec<(f64, f64)> = (0..=steps)
+                .map(|k| {
+                    let n = largest_lu as f64
+                        * (limit as f64 / largest_lu as f64).powf(k as f64 / steps as f64);
+                    (
+                        n,
+                        lu_extrapolated(&rows, blocks, n as usize).unwrap_or(f64::NAN),
+                    )
+                })
+                .collect();
+            series.push(
+                Series::new(
+                    format!("dense LU, {name}: c·N³ to the memory limit"),
+                    extrapolated,
+                )
+                .dashed(),
+            );
+            let bytes: Vec<(f64, f64)> = [largest_lu, limit]
+                .iter()
+                .map(|&n| {
+                    (
+                        n as f64,
+                        (blocks.dim(n) as f64).powi(2) * 8.0 / (1u64 << 20) as f64,
+                    )
+                })
+                .collect();
+            memory
+                .push(Series::new(format!("dense matrix, {name}: 8·(dim)² bytes"), bytes).dashed());
+        }
+    }
+    r.text(&summary.join("\n"));
+    r.plot(
+        "gmres_vs_lu_time",
+        &LinePlot {
+            title: "Resistance problem: time against N (2 threads)".into(),
+            x_label: "spheres N".into(),
+            y_label: "wall time per solve (s)".into(),
+            log_x: true,
+            log_y: true,
+            series,
+        },
+    )?;
+    r.plot(
+        "gmres_vs_lu_memory",
+        &LinePlot {
+            title: "Resistance problem: memory added by the solve".into(),
+            x_label: "spheres N".into(),
+            y_label: "peak memory added (MiB)".into(),
+            log_x: true,
+            log_y: true,
+            series: memory,
+        },
+    )?;
+
+    r.section("GMRES iterations against N and volume fraction");
+    let mut by_fraction: Vec<(f64, Vec<SolveRow>)> = Vec::new();
+    for &phi in &sets.fractions {
+        let solved: Vec<SolveRow> = sets
+            .fraction_sizes
+            .iter()
+            .flat_map(|&n| compare(n, phi, true, &[SolverPath::GmresDirect]))
+            .collect();
+        by_fraction.push((phi, solved));
+    }
+    r.text(
+        "The same resistance problem with rotation (6N), GMRES on the direct sum \
+         with the default two-level preconditioner, relative residual 1e-10, at \
+         three volume fractions (random sequential addition; 30% is close to its \
+         jamming limit of about 38%, so neighbours there are a few hundredths of a \
+         radius apart):",
+    );
+    let mut header = vec!["N".to_string()];
+    header.extend(
+        by_fraction
+            .iter()
+            .map(|(phi, _)| format!("φ = {:.0}%", phi * 100.0)),
+    );
+    let table: Vec<Vec<String>> = sets
+        .fraction_sizes
+        .iter()
+        .map(|&n| {
+            let mut row = vec![n.to_string()];
+            for (_, solved) in &by_fraction {
+                row.push(solved.iter().find(|x| x.n == n).map_or("—".into(), |x| {
+                    format!("{} ({} s)", x.iterations, secs(x.seconds))
+                }));
+            }
+            row
+        })
+        .collect();
+    let header: Vec<&str> = header.iter().map(String::as_str).collect();
+    r.table(&header, &table);
+    r.plot(
+        "gmres_iterations",
+        &LinePlot {
+            title: "GMRES iterations (6N, residual 1e-10)".into(),
+            x_label: "spheres N".into(),
+            y_label: "iterations".into(),
+            log_x: true,
+            log_y: false,
+            series: by_fraction
+                .iter()
+                .map(|(phi, solved)| {
+                    Series::new(
+                        format!("volume fraction {:.0}%", phi * 100.0),
+                        solved
+                            .iter()
+                            .map(|x| (x.n as f64, x.iterations as f64))
+                            .collect(),
+                    )
+                })
+                .collect(),
+        },
+    )
+}
+
+/// The tree and GMRES-tolerance sections; returns the tree-scaling rows
+/// (the FMM3D comparison sets them beside FMM3D's).
+fn accuracy_section(r: &mut Report, sets: &Sets) -> Result<Vec<TreeScale>, Error> {
+    r.section("Speed against error: the far-field tree");
+    r.text(&format!(
+        "Clouds of unit spheres at random in a ball at volume fraction {:.0}%, \
+         loads = weights plus a 10% pseudo-random sideways part, translation \
+         (3N). Error: relative 2-norm error of all velocities against the exact \
+         direct sum; time: building the tree plus one product.",
+        super::accuracy::TREE_FRACTION * 100.0
+    ));
+    for &n in &sets.pareto_sizes {
+        let points = tree_pareto(n, &sets.orders, &sets.thetas);
+        let direct = points.first().map_or(f64::NAN, |p| p.direct_seconds);
+        let table: Vec<Vec<String>> = points
+            .iter()
+            .map(|p| {
+                vec![
+                    p.order.to_string(),
+                    format!("{:.2}", p.theta),
+                    secs(p.build_seconds),
+                    secs(p.product_seconds),
+                    sci(p.error),
+                    format!(
+                        "{:.1}",
+                        p.direct_seconds / (p.build_seconds + p.product_seconds)
+                    ),
+                ]
+            })
+            .collect();
+        r.text(&format!(
+            "N = {n}: the direct sum's product takes {} s.",
+            secs(direct)
+        ));
+        r.table(
+            &[
+                "order",
+                "θ",
+                "build s",
+                "product s",
+                "error",
+                "speed-up over direct",
+            ],
+            &table,
+        );
+        let series = sets
+            .orders
+            .iter()
+            .map(|&order| {
+                let curve: Vec<(f64, f64)> = points
+                    .iter()
+                    .filter(|p: &&TreePoint| p.order == order)
+                    .map(|p| (p.build_seconds + p.product_seconds, p.error))
+                    .collect();
+                Series::new(format!("order {order}, θ = {:?}", sets.thetas), curve)
+            })
+            .collect();
+        r.plot(
+            &format!("tree_pareto_{n}"),
+            &LinePlot {
+                title: format!(
+                    "Tree, N = {n}: error against time (direct sum {} s)",
+                    secs(direct)
+                ),
+                x_label: "build + product time (s)".into(),
+                y_label: "relative error of the velocities".into(),
+                log_x: true,
+                log_y: true,
+                series,
+            },
+        )?;
+    }
+    r.text(
+        "Order 1 is no better than order 0 for settling loads (a cell's force \
+         dipole nearly vanishes when its forces are nearly parallel); order 2 \
+         removes the quadrupole error, which then falls as θ³. The accuracy \
+         control (`[solver] accuracy`) therefore uses order 2 and picks θ:",
+    );
+    let scale: Vec<_> = sets
+        .tree_sizes
+        .iter()
+        .map(|&n| tree_scaling(n, 1e-3, n <= sets.tree_direct_up_to))
+        .collect();
+    let table: Vec<Vec<String>> = scale
+        .iter()
+        .map(|s| {
+            vec![
+                s.n.to_string(),
+                format!("{:.3}", s.theta),
+                secs(s.choose_seconds),
+                secs(s.build_seconds),
+                secs(s.product_seconds),
+                s.direct_seconds.map_or("—".into(), secs),
+                format!(
+                    "{} ({})",
+                    sci(s.error),
+                    if s.error_exact { "exact" } else { "sampled" }
+                ),
+                s.direct_seconds.map_or("—".into(), |d| {
+                    format!("{:.1}", d / (s.build_seconds + s.product_seconds))
+                }),
+                format!("{:.0}", s.peak_mib),
+            ]
+        })
+        .collect();
+    r.table(
+        &[
+            "N",
+            "θ",
+            "accuracy control s",
+            "build s",
+            "product s",
+            "direct product s",
+            "error",
+            "speed-up",
+            "memory MiB",
+        ],
+        &table,
+    );
+    r.plot(
+        "tree_scaling",
+        &LinePlot {
+            title: "Tree at accuracy 1e-3 against the direct sum (one product)".into(),
+            x_label: "spheres N".into(),
+            y_label: "seconds".into(),
+            log_x: true,
+            log_y: true,
+            series: vec![
+                Series::new(
+                    "tree build + product",
+                    scale
+                        .iter()
+                        .map(|s| (s.n as f64, s.build_seconds + s.product_seconds))
+                        .collect(),
+                ),
+                Series::new(
+                    "direct sum product",
+                    scale
+                        .iter()
+                        .filter_map(|s| Some((s.n as f64, s.direct_seconds?)))
+                        .collect(),
+                ),
+            ],
+        },
+    )?;
+
+    r.section("Speed against error: the GMRES tolerance");
+    let points = gmres_tolerance(sets.tolerance_n, sets.fraction, &sets.tolerances);
+    r.text(&format!(
+        "The resistance problem with rotation for N = {} at volume fraction \
+         {:.0}%, GMRES on the direct sum at each relative-residual tolerance; \
+         error = ‖F − F_LU‖/‖F_LU‖ against dense LU on the same cloud. The error \
+         follows the tolerance to within the condition number of the \
+         preconditioned system; each extra digit costs a few iterations:",
+        sets.tolerance_n,
+        sets.fraction * 100.0
+    ));
+    let table: Vec<Vec<String>> = points
+        .iter()
+        .map(|p| {
+            vec![
+                sci(p.tolerance),
+                p.iterations.to_string(),
+                secs(p.seconds),
+                sci(p.error),
+            ]
+        })
+        .collect();
+    r.table(
+        &["tolerance", "iterations", "seconds", "error vs LU"],
+        &table,
+    );
+    r.plot(
+        "gmres_tolerance",
+        &LinePlot {
+            title: format!("GMRES, N = {} (6N): error against time", sets.tolerance_n),
+            x_label: "solve time (s)".into(),
+            y_label: "relative error of the forces vs LU".into(),
+            log_x: true,
+            log_y: true,
+            series: vec![Series::new(
+                "tolerances 1e-2 … 1e-12",
+                points
+                    .iter()
+                    .map(|p| (p.seconds, p.error.max(1e-17)))
+                    .collect(),
+            )],
+        },
+    )?;
+    Ok(scale)
+}
+
+fn scaling_section(
+    r: &mut Report,
+    sets: &Sets,
+    machine: &Machine,
+    work: &Path,
+) -> Result<(), Error> {
+    r.section("Scaling runs: `sediment run`");
+    let mut points = Vec::new();
+    for &(n, span) in &sets.runs {
+        eprintln!("bench: sediment run, N = {n}, {span} time units");
+        points.push(run_cloud(n, span, machine.threads, work)?);
+    }
+    r.text(&format!(
+        "`sediment run` (a child process each, `--threads {}`) on clouds of unit \
+         spheres at volume fraction {:.1}% (as scenarios/cloud_1000.toml), \
+         overdamped (chosen by `auto`: St ≈ 10⁻⁴), Dormand–Prince 5(4) at the \
+         default step tolerance, far field `auto` (the tree from 20000 spheres). \
+         Memory is the run's peak resident memory (from its summary.json).",
+        machine.threads,
+        RUN_FRACTION * 100.0
+    ));
+    let table: Vec<Vec<String>> = points
+        .iter()
+        .map(|p| {
+            vec![
+                p.n.to_string(),
+                p.far_field.clone(),
+                p.theta.map_or("—".into(), |t| format!("{t:.3}")),
+                format!("{}", p.span),
+                secs(p.wall_seconds),
+                p.steps.to_string(),
+                p.products.to_string(),
+                secs(p.seconds_per_time_unit()),
+                secs(p.wall_seconds / p.products.max(1) as f64),
+                format!("{:.0}", p.peak_mib),
+            ]
+        })
+        .collect();
+    r.table(
+        &[
+            "N",
+            "far field",
+            "θ",
+            "span",
+            "wall s",
+            "steps",
+            "products",
+            "s per time unit",
+            "s per product",
+            "memory MiB",
+        ],
+        &table,
+    );
+    let per_unit: Vec<(f64, f64)> = points
+        .iter()
+        .map(|p| (p.n as f64, p.seconds_per_time_unit()))
+        .collect();
+    let per_product: Vec<(f64, f64)> = points
+        .iter()
+        .map(|p| (p.n as f64, p.wall_seconds / p.products.max(1) as f64))
+        .collect();
+    if points.len() >= 2 {
+        let (a, _) = power_fit(&per_unit);
+        let (b, _) = power_fit(&per_product);
+        r.text(&format!(
+            "Fitted cost ∝ N^a over these sizes: **a = {a:.2}** per simulated time \
+             unit, a = {b:.2} per mobility product. The product alone would give \
+             N² (direct) and N log N (tree); the steps per time unit also change \
+             with N, as bigger clouds fall faster and touch more often."
+        ));
+    }
+    r.plot(
+        "run_scaling",
+        &LinePlot {
+            title: "sediment run: cost against N".into(),
+            x_label: "spheres N".into(),
+            y_label: "wall seconds".into(),
+            log_x: true,
+            log_y: true,
+            series: vec![
+                Series::new("per simulated time unit", per_unit),
+                Series::new("per mobility product", per_product),
+            ],
+        },
+    )
+}
+
+fn hard_section(r: &mut Report, sets: &Sets) {
+    r.section("Hard cases");
+    r.text(
+        "The configurations of src/benchmark/hard_cases.rs (asserted by \
+         tests/hard_cases.rs): resistance problems with rotation (6N), GMRES at \
+         1e-10 with the default preconditioner, LU by faer; `vs LU` is the \
+         relative difference of the forces.",
+    );
+    let table: Vec<Vec<String>> = resistance_rows()
+        .iter()
+        .map(|c| {
+            vec![
+                c.name.clone(),
+                c.particles.to_string(),
+                c.iterations.to_string(),
+                sci(c.residual),
+                secs(c.gmres_seconds),
+                secs(c.lu_seconds),
+                sci(c.gmres_vs_lu),
+            ]
+        })
+        .collect();
+    r.table(
+        &[
+            "case",
+            "spheres",
+            "GMRES iterations",
+            "residual",
+            "GMRES s",
+            "LU s",
+            "vs LU",
+        ],
+        &table,
+    );
+    let c = cluster_row(sets.cluster_sparse);
+    r.text("A tight cluster (1000 spheres at volume fraction 20%) inside a sparse cloud, the tree at accuracy 1e-3:");
+    r.table(
+        &[
+            "spheres",
+            "θ",
+            "accuracy control s",
+            "product s",
+            "sampled error",
+        ],
+        &[vec![
+            c.particles.to_string(),
+            format!("{:.3}", c.theta),
+            secs(c.build_and_check_seconds),
+            secs(c.product_seconds),
+            sci(c.sampled_error),
+        ]],
+    );
+    r.text("A vertical pair from rest, inertial model, implicit-drag scheme, for 30 Stokes times (at least 1):");
+    let table: Vec<Vec<String>> = stokes_rows(&sets.stokes)
+        .iter()
+        .map(|s| {
+            vec![
+                format!("{:e}", s.stokes),
+                format!("{}", s.t_end),
+                s.steps.to_string(),
+                s.rejected.to_string(),
+                s.products.to_string(),
+                s.gmres_iterations.to_string(),
+                secs(s.seconds),
+            ]
+        })
+        .collect();
+    r.table(
+        &[
+            "Stokes number",
+            "t_end",
+            "steps",
+            "rejected",
+            "products",
+            "GMRES iterations",
+            "seconds",
+        ],
+        &table,
+    );
+}
+
+fn python_section(
+    r: &mut Report,
+    sets: &Sets,
+    machine: &Machine,
+    work: &Path,
+    enabled: bool,
+    tree: &[TreeScale],
+) {
+    r.section("Against what a user would pick instead");
+    if !enabled {
+        r.text("Skipped (`--no-python`).");
+        return;
+    }
+    let fmm_sizes: Vec<usize> = sets
+        .python_fmm
+        .iter()
+        .copied()
+        .filter(|n| tree.iter().any(|t| t.n == *n))
+        .collect();
+    match python::compare(
+        &sets.python_lu,
+        &sets.python_direct,
+        &fmm_sizes,
+        machine.threads,
+        work,
+    ) {
+        Err(reason) => r.text(&format!("Skipped: {reason}.")),
+        Ok(c) => {
+            r.text(&format!(
+                "In the same run, {} with OpenBLAS limited to {} threads: LAPACK's LU \
+                 (`scipy.linalg.lu_factor`) against faer's on a diagonally dominant \
+                 pseudo-random n × n matrix (factorisation alone), and a vectorised \
+                 numpy RPY direct sum (blocks of 256 targets, src/benchmark/compare.py) \
+                 against ours on the same cloud (`difference` checks that both \
+                 computed the same velocities).",
+                c.versions, machine.threads
+            ));
+            let table: Vec<Vec<String>> =
+                c.lu.iter()
+                    .map(|l| {
+                        vec![
+                            l.n.to_string(),
+                            secs(l.faer_seconds),
+                            secs(l.scipy_seconds),
+                            format!("{:.2}", l.scipy_seconds / l.faer_seconds),
+                        ]
+                    })
+                    .collect();
+            r.table(&["n", "faer LU s", "scipy LU s", "scipy ÷ faer"], &table);
+            let table: Vec<Vec<String>> = c
+                .direct
+                .iter()
+                .map(|d| {
+                    vec![
+                        d.n.to_string(),
+                        secs(d.ours_seconds),
+                        secs(d.numpy_seconds),
+                        format!("{:.1}", d.numpy_seconds / d.ours_seconds),
+                        sci(d.difference),
+                    ]
+                })
+                .collect();
+            r.table(
+                &[
+                    "N",
+                    "sediment direct product s",
+                    "numpy direct sum s",
+                    "numpy ÷ sediment",
+                    "difference",
+                ],
+                &table,
+            );
+            match &c.fmm {
+                None => r.text("FMM3D: skipped (`pip install fmm3dpy` enables it)."),
+                Some(points) => {
+                    r.text(
+                        "FMM3D's Stokes FMM (`fmm3dpy.stfmm3d`, eps = 1e-3, the PyPI \
+                         wheel) on the tree table's clouds, beside the tree at accuracy \
+                         1e-3 (build + product, from the table above). FMM3D evaluates \
+                         bare Stokeslets (no RPY size terms, overlaps or rotation) and \
+                         its error is measured on 200 targets against a direct \
+                         Stokeslet sum; it over-delivers accuracy, so this is not a \
+                         comparison at equal error.",
+                    );
+                    let table: Vec<Vec<String>> = points
+                        .iter()
+                        .filter_map(|f| {
+                            let t = tree.iter().find(|t| t.n == f.n)?;
+                            Some(vec![
+                                f.n.to_string(),
+                                secs(f.seconds),
+                                sci(f.error),
+                                secs(t.build_seconds + t.product_seconds),
+                                sci(t.error),
+                            ])
+                        })
+                        .collect();
+                    r.table(
+                        &[
+                            "N",
+                            "FMM3D s",
+                            "FMM3D error",
+                            "sediment tree s",
+                            "sediment tree error",
+                        ],
+                        &table,
+                    );
+                }
+            }
+        }
+    }
+}

@@ -1,0 +1,205 @@
+//! The resistance problem `M F = U` by dense LU (assembly + factorisation +
+//! solve) and by GMRES (direct sum, or the tree), whole `problem::solve`
+//! calls timed, with the memory each path adds and the GMRES answer's
+//! difference from LU's.
+
+use super::{HeapProbe, cloud, relative_error, rigid_motion, timed};
+use crate::operator::{Blocks, DenseMobility};
+use crate::problem::{Problem, SolveOptions, solve};
+use crate::scene::{FarField, Method};
+
+/// The solver paths compared.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Path {
+    Lu,
+    GmresDirect,
+    GmresTree,
+}
+
+impl Path {
+    pub fn label(self) -> &'static str {
+        match self {
+            Path::Lu => "dense LU",
+            Path::GmresDirect => "GMRES, direct sum",
+            Path::GmresTree => "GMRES, tree (accuracy 1e-3)",
+        }
+    }
+}
+
+/// One timed solve.
+#[derive(Clone, Debug)]
+pub struct SolveRow {
+    pub n: usize,
+    pub blocks: Blocks,
+    pub fraction: f64,
+    pub path: Path,
+    pub seconds: f64,
+    pub iterations: usize,
+    /// True relative residual of the solved system.
+    pub residual: f64,
+    /// Memory the solve added at its peak, MiB.
+    pub peak_mib: f64,
+    /// ‖F − F_ref‖/‖F_ref‖ against the first path solved on the same cloud
+    /// (LU, else GMRES on the direct sum at 1e-10), and which that was.
+    pub error: Option<(f64, Path)>,
+}
+
+/// GMRES relative residual of the comparison: 1e-10, well below the
+/// accuracy anyone needs of forces, so that GMRES's time is not flattered.
+pub const GMRES_TOLERANCE: f64 = 1e-10;
+
+/// Solves the cloud of `n` spheres at `fraction` on each of `paths`, the
+/// first being the reference of the others' errors.
+pub fn compare(n: usize, fraction: f64, rotation: bool, paths: &[Path]) -> Vec<SolveRow> {
+    let mut scene = cloud(n, fraction, 7);
+    rigid_motion(&mut scene);
+    let blocks = Blocks::from_rotation(rotation);
+    let mut reference: Option<(Vec<f64>, Path)> = None;
+    let mut rows = Vec::new();
+    for &path in paths {
+        let mut options = SolveOptions::from_scene(&scene);
+        options.problem = Problem::Resistance;
+        options.rotation = rotation;
+        options.gmres.tolerance = GMRES_TOLERANCE;
+        options.method = if path == Path::Lu {
+            Method::Lu
+        } else {
+            Method::Gmres
+        };
+        options.far_field = if path == Path::GmresTree {
+            FarField::Tree
+        } else {
+            FarField::Exact
+        };
+        options.accuracy = 1e-3;
+        let probe = HeapProbe::start();
+        let (solution, seconds) = timed(|| solve(&scene, &options));
+        let peak_mib = probe.peak_mib();
+        let Ok(solution) = solution else {
+            eprintln!("bench: N = {n} {path:?} failed: {:?}", solution.err());
+            continue;
+        };
+        let error = reference
+            .as_ref()
+            .map(|(f, by)| (relative_error(&solution.loads, f), *by));
+        rows.push(SolveRow {
+            n,
+            blocks,
+            fraction,
+            path,
+            seconds,
+            iterations: solution.stats.iterations,
+            residual: solution.stats.residual,
+            peak_mib,
+            error,
+        });
+        if reference.is_none() {
+            reference = Some((solution.loads, path));
+        }
+    }
+    rows
+}
+
+/// The largest N whose dense 3N or 6N matrix fits in 90% of `memory` bytes.
+pub fn lu_memory_limit(memory: u64, blocks: Blocks) -> usize {
+    let dim = ((0.9 * memory as f64) / 8.0).sqrt();
+    let per_sphere = blocks.dim(1) as f64;
+    let mut n = (dim / per_sphere) as usize;
+    while n > 0 && DenseMobility::required_bytes(n, blocks) as f64 > 0.9 * memory as f64 {
+        n -= 1;
+    }
+    n
+}
+
+/// The N at which GMRES's time falls below LU's, interpolated on log–log
+/// axes between the measured sizes that bracket it; `Err(n0)` when GMRES
+/// is already faster at the smallest size `n0` measured with both.
+pub fn crossover(rows: &[SolveRow], blocks: Blocks) -> Result<f64, Option<usize>> {
+    let mut pairs: Vec<(usize, f64)> = Vec::new();
+    for lu in rows
+        .iter()
+        .filter(|r| r.blocks == blocks && r.path == Path::Lu)
+    {
+        if let Some(g) = rows
+            .iter()
+            .find(|r| r.blocks == blocks && r.path == Path::GmresDirect && r.n == lu.n)
+        {
+            pairs.push((lu.n, (lu.seconds / g.seconds).ln()));
+        }
+    }
+    pairs.sort_by_key(|p| p.0);
+    match pairs.first() {
+        None => return Err(None),
+        Some(&(n0, r0)) if r0 > 0.0 => return Err(Some(n0)),
+        _ => {}
+    }
+    for w in pairs.windows(2) {
+        let ((n0, r0), (n1, r1)) = (w[0], w[1]);
+        if r0 <= 0.0 && r1 > 0.0 {
+            let (l0, l1) = ((n0 as f64).ln(), (n1 as f64).ln());
+            return Ok((l0 + (l1 - l0) * (-r0) / (r1 - r0)).exp());
+        }
+    }
+    Err(None)
+}
+
+/// LU's time extrapolated as c·N³ from its largest measured size.
+pub fn lu_extrapolated(rows: &[SolveRow], blocks: Blocks, n: usize) -> Option<f64> {
+    rows.iter()
+        .filter(|r| r.blocks == blocks && r.path == Path::Lu)
+        .max_by_key(|r| r.n)
+        .map(|r| r.seconds * (n as f64 / r.n as f64).powi(3))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn row(n: usize, path: Path, seconds: f64) -> SolveRow {
+        SolveRow {
+            n,
+            blocks: Blocks::Translation,
+            fraction: 0.1,
+            path,
+            seconds,
+            iterations: 0,
+            residual: 0.0,
+            peak_mib: 0.0,
+            error: None,
+        }
+    }
+
+    #[test]
+    fn crossover_interpolates_where_the_time_ratio_passes_one() {
+        // LU/GMRES = 0.5 at N = 100 and 2 at N = 400: log ratio −ln2 → +ln2,
+        // so the crossing is half way in log N, at N = 200.
+        let rows = [
+            row(100, Path::Lu, 1.0),
+            row(100, Path::GmresDirect, 2.0),
+            row(400, Path::Lu, 4.0),
+            row(400, Path::GmresDirect, 2.0),
+        ];
+        let n = crossover(&rows, Blocks::Translation).unwrap();
+        assert!((n - 200.0).abs() < 1e-9, "{n}");
+        // Faster from the first size: no crossing to interpolate.
+        assert_eq!(crossover(&rows[2..], Blocks::Translation), Err(Some(400)));
+        assert_eq!(crossover(&rows, Blocks::TranslationRotation), Err(None));
+    }
+
+    #[test]
+    fn lu_memory_limit_is_the_largest_matrix_that_fits() {
+        let memory = 24u64 << 30;
+        for blocks in [Blocks::Translation, Blocks::TranslationRotation] {
+            let n = lu_memory_limit(memory, blocks);
+            let fits = |n| DenseMobility::required_bytes(n, blocks) as f64 <= 0.9 * memory as f64;
+            assert!(fits(n) && !fits(n + 1), "{n}");
+        }
+    }
+
+    #[test]
+    fn lu_extrapolates_as_the_cube_of_n() {
+        let rows = [row(100, Path::Lu, 0.5), row(200, Path::Lu, 2.0)];
+        let t = lu_extrapolated(&rows, Blocks::Translation, 400).unwrap();
+        assert!((t - 16.0).abs() < 1e-12);
+    }
+}

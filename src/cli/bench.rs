@@ -1,0 +1,53 @@
+//! `sediment bench --out DIR [--quick]`: the benchmark report
+//! (docs/PERFORMANCE.md and its plots), every number from one run.
+
+use super::with_threads;
+use crate::benchmark::Machine;
+use crate::benchmark::report::{Sets, write};
+use crate::error::Error;
+use clap::Args;
+use std::path::PathBuf;
+
+#[derive(Args)]
+pub struct BenchArgs {
+    /// Directory for PERFORMANCE.md and performance/ (plots, PNG and SVG).
+    #[arg(long)]
+    out: PathBuf,
+    /// The smoke-run set: small sizes, about a minute.
+    #[arg(long)]
+    quick: bool,
+    /// Worker threads (default 2, the target machine's cores).
+    #[arg(long, default_value_t = 2)]
+    threads: usize,
+    /// Skip the scipy/numpy comparison.
+    #[arg(long)]
+    no_python: bool,
+}
+
+pub fn run(args: BenchArgs) -> Result<(), Error> {
+    let sets = if args.quick {
+        Sets::quick()
+    } else {
+        Sets::default_set()
+    };
+    let machine = Machine::read(args.threads);
+    let work = std::env::temp_dir().join(format!("sediment-bench-{}", std::process::id()));
+    std::fs::create_dir_all(&work).map_err(|source| Error::Io {
+        path: work.clone(),
+        source,
+    })?;
+    let command = format!(
+        "sediment bench --out {}{} --threads {}",
+        args.out.display(),
+        if args.quick { " --quick" } else { "" },
+        args.threads
+    );
+    eprintln!("bench: {} set on {}", sets.name, machine.stamp());
+    let (result, _) = with_threads(Some(args.threads), || {
+        write(&sets, &machine, &command, &args.out, &work, !args.no_python)
+    })?;
+    let _ = std::fs::remove_dir_all(&work);
+    result?;
+    eprintln!("bench: wrote {}", args.out.join("PERFORMANCE.md").display());
+    Ok(())
+}

@@ -1,0 +1,193 @@
+//! Plots shared by the commands: the embedded font, and line plots written
+//! both as SVG and as PNG (plotters, DejaVu Sans from the `dejavu` crate, so
+//! no system font is needed).
+
+use crate::error::Error;
+use plotters::coord::Shift;
+use plotters::coord::ranged1d::{AsRangedCoord, ValueFormatter};
+use plotters::prelude::*;
+use plotters::style::{FontStyle, register_font};
+use std::path::{Path, PathBuf};
+use std::sync::Once;
+
+/// Registers DejaVu Sans as plotters' "sans-serif"; every plot calls it
+/// first (plotters' ab_glyph text backend knows no font by itself).
+pub fn register_fonts() {
+    static ONCE: Once = Once::new();
+    ONCE.call_once(|| {
+        for style in [FontStyle::Normal, FontStyle::Bold] {
+            // The embedded font is a valid TrueType file; failure here is a
+            // build defect, and text would then be missing from every plot.
+            let font = match style {
+                FontStyle::Bold => dejavu::sans::bold(),
+                _ => dejavu::sans::regular(),
+            };
+            if register_font("sans-serif", style, font).is_err() {
+                eprintln!("warning: the embedded DejaVu Sans font did not load; plots lack text");
+            }
+        }
+    });
+}
+
+/// A failed drawing, as the commands report it.
+pub fn plot_error(e: Box<dyn std::error::Error>) -> Error {
+    Error::Unsupported(format!("drawing a plot failed: {e}"))
+}
+
+/// One curve of a [`LinePlot`].
+pub struct Series {
+    pub label: String,
+    pub points: Vec<(f64, f64)>,
+    /// Dashed, for extrapolations and reference curves.
+    pub dashed: bool,
+}
+
+impl Series {
+    pub fn new(label: impl Into<String>, points: Vec<(f64, f64)>) -> Self {
+        Self {
+            label: label.into(),
+            points,
+            dashed: false,
+        }
+    }
+
+    pub fn dashed(mut self) -> Self {
+        self.dashed = true;
+        self
+    }
+}
+
+/// A line plot: markers at the measured points, optional log axes.
+pub struct LinePlot {
+    pub title: String,
+    pub x_label: String,
+    pub y_label: String,
+    pub log_x: bool,
+    pub log_y: bool,
+    pub series: Vec<Series>,
+}
+
+impl LinePlot {
+    /// Writes `stem`.svg and `stem`.png; returns the two paths.
+    pub fn save(&self, stem: &Path) -> Result<[PathBuf; 2], Error> {
+        register_fonts();
+        let svg = stem.with_extension("svg");
+        let png = stem.with_extension("png");
+        let size = (860, 560);
+        self.draw(SVGBackend::new(&svg, size).into_drawing_area())
+            .map_err(plot_error)?;
+        self.draw(BitMapBackend::new(&png, size).into_drawing_area())
+            .map_err(plot_error)?;
+        Ok([svg, png])
+    }
+
+    fn draw<DB: DrawingBackend>(
+        &self,
+        root: DrawingArea<DB, Shift>,
+    ) -> Result<(), Box<dyn std::error::Error>>
+    where
+        DB::ErrorType: 'static,
+    {
+        root.fill(&WHITE)?;
+        let points = || self.series.iter().flat_map(|s| s.points.iter().copied());
+        let finite = |v: f64, log: bool| v.is_finite() && (!log || v > 0.0);
+        let (mut x0, mut x1, mut y0, mut y1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
+        for (x, y) in points().filter(|&(x, y)| finite(x, self.log_x) && finite(y, self.log_y)) {
+            (x0, x1, y0, y1) = (x0.min(x), x1.max(x), y0.min(y), y1.max(y));
+        }
+        if x0 > x1 {
+            return Err("a plot with no finite points".into());
+        }
+        let pad = |lo: f64, hi: f64, log: bool| {
+            if log {
+                (lo / 1.6, hi * 1.6)
+            } else {
+                let d = (hi - lo).max(hi.abs() * 1e-3).max(1e-12);
+                (lo - 0.06 * d, hi + 0.06 * d)
+            }
+        };
+        let ((x0, x1), (y0, y1)) = (pad(x0, x1, self.log_x), pad(y0, y1, self.log_y));
+        match (self.log_x, self.log_y) {
+            (true, true) => self.chart(&root, (x0..x1).log_scale(), (y0..y1).log_scale()),
+            (true, false) => self.chart(&root, (x0..x1).log_scale(), y0..y1),
+            (false, true) => self.chart(&root, x0..x1, (y0..y1).log_scale()),
+            (false, false) => self.chart(&root, x0..x1, y0..y1),
+        }?;
+        root.present()?;
+        Ok(())
+    }
+
+    fn chart<DB, X, Y>(
+        &self,
+        root: &DrawingArea<DB, Shift>,
+        x: X,
+        y: Y,
+    ) -> Result<(), Box<dyn std::error::Error>>
+    where
+        DB: DrawingBackend,
+        DB::ErrorType: 'static,
+        X: AsRangedCoord<Value = f64>,
+        Y: AsRangedCoord<Value = f64>,
+        X::CoordDescType: ValueFormatter<f64>,
+        Y::CoordDescType: ValueFormatter<f64>,
+    {
+        let mut chart = ChartBuilder::on(root)
+            .caption(&self.title, ("sans-serif", 20))
+            .margin(15)
+            .x_label_area_size(50)
+            .y_label_area_size(75)
+            .build_cartesian_2d(x, y)?;
+        chart
+            .configure_mesh()
+            .x_desc(&self.x_label)
+            .y_desc(&self.y_label)
+            .x_label_formatter(&|v| number(*v))
+            .y_label_formatter(&|v| number(*v))
+            .label_style(("sans-serif", 14))
+            .axis_desc_style(("sans-serif", 16))
+            .draw()?;
+        for (k, series) in self.series.iter().enumerate() {
+            let colour = Palette99::pick(k).to_rgba();
+            let style = colour.stroke_width(2);
+            let points = series.points.clone();
+            let legend = move |(x, y): (i32, i32)| PathElement::new([(x, y), (x + 22, y)], style);
+            if series.dashed {
+                chart
+                    .draw_series(DashedLineSeries::new(points, 8, 5, style))?
+                    .label(series.label.clone())
+                    .legend(legend);
+            } else {
+                chart
+                    .draw_series(LineSeries::new(points.clone(), style))?
+                    .label(series.label.clone())
+                    .legend(legend);
+                chart.draw_series(
+                    points
+                        .into_iter()
+                        .map(|p| Circle::new(p, 4, colour.filled())),
+                )?;
+            }
+        }
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperLeft)
+            .label_font(("sans-serif", 14))
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .draw()?;
+        Ok(())
+    }
+}
+
+/// Axis numbers: plain in [0.01, 10⁴), powers of ten outside.
+fn number(v: f64) -> String {
+    let a = v.abs();
+    if v == 0.0 {
+        "0".into()
+    } else if !(0.01..1e4).contains(&a) {
+        format!("{v:.0e}")
+    } else {
+        let s = format!("{v:.3}");
+        s.trim_end_matches('0').trim_end_matches('.').to_string()
+    }
+}
