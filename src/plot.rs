@@ -65,6 +65,8 @@ pub struct LinePlot {
     pub log_x: bool,
     pub log_y: bool,
     pub series: Vec<Series>,
+    /// Where the legend goes: the corner the curves leave empty.
+    pub legend: SeriesLabelPosition,
 }
 
 impl LinePlot {
@@ -107,10 +109,11 @@ impl LinePlot {
             }
         };
         let ((x0, x1), (y0, y1)) = (pad(x0, x1, self.log_x), pad(y0, y1, self.log_y));
+        let log = |lo: f64, hi: f64| (lo..hi).log_scale().with_key_points(one_two_five(lo, hi));
         match (self.log_x, self.log_y) {
-            (true, true) => self.chart(&root, (x0..x1).log_scale(), (y0..y1).log_scale()),
-            (true, false) => self.chart(&root, (x0..x1).log_scale(), y0..y1),
-            (false, true) => self.chart(&root, x0..x1, (y0..y1).log_scale()),
+            (true, true) => self.chart(&root, log(x0, x1), log(y0, y1)),
+            (true, false) => self.chart(&root, log(x0, x1), y0..y1),
+            (false, true) => self.chart(&root, x0..x1, log(y0, y1)),
             (false, false) => self.chart(&root, x0..x1, y0..y1),
         }?;
         root.present()?;
@@ -170,13 +173,30 @@ impl LinePlot {
         }
         chart
             .configure_series_labels()
-            .position(SeriesLabelPosition::UpperLeft)
+            .position(self.legend.clone())
             .label_font(("sans-serif", 14))
             .background_style(WHITE.mix(0.85))
             .border_style(BLACK)
             .draw()?;
         Ok(())
     }
+}
+
+/// Labels of a log axis: 1, 2, 5 per decade when the range spans under
+/// three decades, powers of ten otherwise.
+fn one_two_five(lo: f64, hi: f64) -> Vec<f64> {
+    let (first, last) = (lo.log10().floor() as i32, hi.log10().ceil() as i32);
+    let steps: &[f64] = if last - first <= 3 {
+        &[1.0, 2.0, 5.0]
+    } else {
+        &[1.0]
+    };
+    let every = ((last - first) / 8).max(1);
+    (first..=last)
+        .filter(|e| (e - first) % every == 0)
+        .flat_map(|e| steps.iter().map(move |m| m * 10f64.powi(e)))
+        .filter(|v| (lo..=hi).contains(v))
+        .collect()
 }
 
 /// Axis numbers: plain in [0.01, 10⁴), powers of ten outside.

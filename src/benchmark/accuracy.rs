@@ -164,3 +164,53 @@ pub fn gmres_tolerance(n: usize, fraction: f64, tolerances: &[f64]) -> Vec<Toler
         })
         .collect()
 }
+
+/// GMRES with the tree on the resistance problem at one accuracy.
+#[derive(Clone, Debug)]
+pub struct TreeSolvePoint {
+    pub accuracy: f64,
+    pub theta: f64,
+    pub iterations: usize,
+    pub seconds: f64,
+    /// ‖F − F_LU‖/‖F_LU‖.
+    pub error: f64,
+}
+
+/// The resistance problem (3N) by GMRES with the tree at each accuracy,
+/// against LU's forces: what the tree's accuracy buys in the forces.
+pub fn tree_resistance(n: usize, fraction: f64, accuracies: &[f64]) -> (f64, Vec<TreeSolvePoint>) {
+    let mut scene = cloud(n, fraction, 7);
+    rigid_motion(&mut scene);
+    let mut options = SolveOptions::from_scene(&scene);
+    options.problem = Problem::Resistance;
+    options.rotation = false;
+    options.far_field = FarField::Exact;
+    options.method = Method::Lu;
+    let (reference, lu_seconds) = timed(|| solve(&scene, &options));
+    let Ok(reference) = reference else {
+        return (f64::NAN, Vec::new());
+    };
+    options.method = Method::Gmres;
+    options.far_field = FarField::Tree;
+    let points = accuracies
+        .iter()
+        .filter_map(|&accuracy| {
+            options.accuracy = accuracy;
+            let (solution, seconds) = timed(|| solve(&scene, &options));
+            let solution = solution.ok()?;
+            Some(TreeSolvePoint {
+                accuracy,
+                theta: solution
+                    .stats
+                    .far_field
+                    .as_ref()
+                    .and_then(|f| f.theta)
+                    .unwrap_or(f64::NAN),
+                iterations: solution.stats.iterations,
+                seconds,
+                error: relative_error(&solution.loads, &reference.loads),
+            })
+        })
+        .collect();
+    (lu_seconds, points)
+}

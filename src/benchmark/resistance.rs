@@ -7,6 +7,7 @@ use super::{HeapProbe, cloud, relative_error, rigid_motion, timed};
 use crate::operator::{Blocks, DenseMobility};
 use crate::problem::{Problem, SolveOptions, solve};
 use crate::scene::{FarField, Method};
+use crate::solver::lu::DenseLu;
 
 /// The solver paths compared.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -100,6 +101,20 @@ pub fn compare(n: usize, fraction: f64, rotation: bool, paths: &[Path]) -> Vec<S
     rows
 }
 
+/// Two small LU factorisations, so that the per-thread packing buffers of
+/// faer's matrix products (about 1 GB of address space, never touched in
+/// full) are allocated before any memory is measured.
+pub fn warm_up() {
+    for _ in 0..2 {
+        let n = 600;
+        let mut data = vec![0.0; n * n];
+        for k in 0..n {
+            data[k * n + k] = 1.0;
+        }
+        DenseLu::factor(data, n);
+    }
+}
+
 /// The largest N whose dense 3N or 6N matrix fits in 90% of `memory` bytes.
 pub fn lu_memory_limit(memory: u64, blocks: Blocks) -> usize {
     let dim = ((0.9 * memory as f64) / 8.0).sqrt();
@@ -111,9 +126,11 @@ pub fn lu_memory_limit(memory: u64, blocks: Blocks) -> usize {
     n
 }
 
-/// The N at which GMRES's time falls below LU's, interpolated on log–log
-/// axes between the measured sizes that bracket it; `Err(n0)` when GMRES
-/// is already faster at the smallest size `n0` measured with both.
+/// The N from which on GMRES (direct sum) stays faster than LU: after the
+/// largest measured N where LU was not slower, interpolated on log–log axes
+/// between it and the next size. `Err(Some(n0))` when GMRES was faster at
+/// every size, the smallest being `n0`; `Err(None)` when it never stayed
+/// faster (or nothing was measured).
 pub fn crossover(rows: &[SolveRow], blocks: Blocks) -> Result<f64, Option<usize>> {
     let mut pairs: Vec<(usize, f64)> = Vec::new();
     for lu in rows
@@ -124,23 +141,20 @@ pub fn crossover(rows: &[SolveRow], blocks: Blocks) -> Result<f64, Option<usize>
             .iter()
             .find(|r| r.blocks == blocks && r.path == Path::GmresDirect && r.n == lu.n)
         {
+            // ln(LU time / GMRES time): positive where GMRES is faster.
             pairs.push((lu.n, (lu.seconds / g.seconds).ln()));
         }
     }
     pairs.sort_by_key(|p| p.0);
-    match pairs.first() {
-        None => return Err(None),
-        Some(&(n0, r0)) if r0 > 0.0 => return Err(Some(n0)),
-        _ => {}
-    }
-    for w in pairs.windows(2) {
-        let ((n0, r0), (n1, r1)) = (w[0], w[1]);
-        if r0 <= 0.0 && r1 > 0.0 {
-            let (l0, l1) = ((n0 as f64).ln(), (n1 as f64).ln());
-            return Ok((l0 + (l1 - l0) * (-r0) / (r1 - r0)).exp());
-        }
-    }
-    Err(None)
+    let Some(last_lu_win) = pairs.iter().rposition(|&(_, r)| r <= 0.0) else {
+        return Err(pairs.first().map(|p| p.0));
+    };
+    let Some(&(n1, r1)) = pairs.get(last_lu_win + 1) else {
+        return Err(None);
+    };
+    let (n0, r0) = pairs[last_lu_win];
+    let (l0, l1) = ((n0 as f64).ln(), (n1 as f64).ln());
+    Ok((l0 + (l1 - l0) * (-r0) / (r1 - r0)).exp())
 }
 
 /// LU's time extrapolated as c·N³ from its largest measured size.
@@ -184,6 +198,15 @@ mod tests {
         // Faster from the first size: no crossing to interpolate.
         assert_eq!(crossover(&rows[2..], Blocks::Translation), Err(Some(400)));
         assert_eq!(crossover(&rows, Blocks::TranslationRotation), Err(None));
+        // A GMRES win at a tiny size before LU wins again does not count:
+        // the crossing is after the last LU win.
+        let mut noisy = vec![row(50, Path::Lu, 2.0), row(50, Path::GmresDirect, 1.0)];
+        noisy.extend_from_slice(&rows);
+        let n = crossover(&noisy, Blocks::Translation).unwrap();
+        assert!((n - 200.0).abs() < 1e-9, "{n}");
+        // LU faster at the largest size: GMRES has not overtaken it.
+        let lu_wins = [row(100, Path::Lu, 1.0), row(100, Path::GmresDirect, 2.0)];
+        assert_eq!(crossover(&lu_wins, Blocks::Translation), Err(None));
     }
 
     #[test]

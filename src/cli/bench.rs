@@ -13,7 +13,7 @@ pub struct BenchArgs {
     /// Directory for PERFORMANCE.md and performance/ (plots, PNG and SVG).
     #[arg(long)]
     out: PathBuf,
-    /// The smoke-run set: small sizes, about a minute.
+    /// The smoke-run set: small sizes, seconds.
     #[arg(long)]
     quick: bool,
     /// Worker threads (default 2, the target machine's cores).

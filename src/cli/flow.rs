@@ -208,99 +208,108 @@ fn draw(
     let height = ((width as f64 - 75.0) * aspect + 90.0).clamp(300.0, 1400.0) as u32;
     crate::plot::register_fonts();
     let size = (width, height);
+    let picture = Picture {
+        scene,
+        samples,
+        step,
+        window,
+        y,
+        title,
+    };
     match path.extension().and_then(|e| e.to_str()) {
-        Some(e) if e.eq_ignore_ascii_case("png") => draw_on(
-            BitMapBackend::new(path, size).into_drawing_area(),
-            scene,
-            samples,
-            step,
-            window,
-            y,
-            title,
-        ),
-        _ => draw_on(
-            SVGBackend::new(path, size).into_drawing_area(),
-            scene,
-            samples,
-            step,
-            window,
-            y,
-            title,
-        ),
+        Some(e) if e.eq_ignore_ascii_case("png") => {
+            picture.draw_on(BitMapBackend::new(path, size).into_drawing_area())
+        }
+        _ => picture.draw_on(SVGBackend::new(path, size).into_drawing_area()),
     }
 }
 
-fn draw_on<DB: DrawingBackend>(
-    root: DrawingArea<DB, plotters::coord::Shift>,
-    scene: &Scene,
-    samples: &[([f64; 2], [f64; 3])],
+/// What [`draw`] puts on the page, for any plotters backend.
+struct Picture<'a> {
+    scene: &'a Scene,
+    samples: &'a [([f64; 2], [f64; 3])],
     step: f64,
     window: [f64; 4],
     y: f64,
-    title: &str,
-) -> Result<(), Box<dyn std::error::Error>>
-where
-    DB::ErrorType: 'static,
-{
-    let [x_lo, x_hi, z_lo, z_hi] = window;
-    root.fill(&WHITE)?;
-    let mut chart = ChartBuilder::on(&root)
-        .caption(title, ("sans-serif", 16))
-        .margin(10)
-        .x_label_area_size(35)
-        .y_label_area_size(45)
-        .build_cartesian_2d(x_lo..x_hi, z_lo..z_hi)?;
-    chart
-        .configure_mesh()
-        .disable_mesh()
-        .x_desc("x (radii)")
-        .y_desc("z (radii)")
-        .draw()?;
-    let longest = samples
-        .iter()
-        .map(|(_, u)| (u[0] * u[0] + u[2] * u[2]).sqrt())
-        .fold(0.0, f64::max)
-        .max(1e-300);
-    let scale = 0.9 * step / longest;
-    let blue = RGBColor(30, 80, 180);
-    for ([x, z], u) in samples {
-        let (dx, dz) = (u[0] * scale, u[2] * scale);
-        let tip = (x + dx, z + dz);
-        chart.draw_series(std::iter::once(PathElement::new([(*x, *z), tip], blue)))?;
-        // Arrow head: two short strokes back from the tip.
-        let (hx, hz) = (-0.3 * dx, -0.3 * dz);
-        for (c, s) in [(0.94f64, 0.34f64), (0.94, -0.34)] {
-            let head = (tip.0 + c * hx - s * hz, tip.1 + s * hx + c * hz);
-            chart.draw_series(std::iter::once(PathElement::new([tip, head], blue)))?;
+    title: &'a str,
+}
+
+impl Picture<'_> {
+    fn draw_on<DB: DrawingBackend>(
+        &self,
+        root: DrawingArea<DB, plotters::coord::Shift>,
+    ) -> Result<(), Box<dyn std::error::Error>>
+    where
+        DB::ErrorType: 'static,
+    {
+        let Picture {
+            scene,
+            samples,
+            step,
+            window,
+            y,
+            title,
+        } = *self;
+        let [x_lo, x_hi, z_lo, z_hi] = window;
+        root.fill(&WHITE)?;
+        let mut chart = ChartBuilder::on(&root)
+            .caption(title, ("sans-serif", 16))
+            .margin(10)
+            .x_label_area_size(35)
+            .y_label_area_size(45)
+            .build_cartesian_2d(x_lo..x_hi, z_lo..z_hi)?;
+        chart
+            .configure_mesh()
+            .disable_mesh()
+            .x_desc("x (radii)")
+            .y_desc("z (radii)")
+            .draw()?;
+        let longest = samples
+            .iter()
+            .map(|(_, u)| (u[0] * u[0] + u[2] * u[2]).sqrt())
+            .fold(0.0, f64::max)
+            .max(1e-300);
+        let scale = 0.9 * step / longest;
+        let blue = RGBColor(30, 80, 180);
+        for ([x, z], u) in samples {
+            let (dx, dz) = (u[0] * scale, u[2] * scale);
+            let tip = (x + dx, z + dz);
+            chart.draw_series(std::iter::once(PathElement::new([(*x, *z), tip], blue)))?;
+            // Arrow head: two short strokes back from the tip.
+            let (hx, hz) = (-0.3 * dx, -0.3 * dz);
+            for (c, s) in [(0.94f64, 0.34f64), (0.94, -0.34)] {
+                let head = (tip.0 + c * hx - s * hz, tip.1 + s * hx + c * hz);
+                chart.draw_series(std::iter::once(PathElement::new([tip, head], blue)))?;
+            }
         }
-    }
-    // Every sphere as seen along y (outlined, as the thesis draws them),
-    // and filled where it cuts the plane.
-    let p = &scene.particles;
-    let circle = |x: f64, z: f64, a: f64| -> Vec<(f64, f64)> {
-        (0..=48)
-            .map(|k| {
-                let t = k as f64 / 48.0 * std::f64::consts::TAU;
-                (x + a * t.cos(), z + a * t.sin())
-            })
-            .collect()
-    };
-    for j in 0..p.len() {
-        let outline = circle(p.x[j], p.z[j], p.radius[j]);
-        chart.draw_series(std::iter::once(PathElement::new(
-            outline,
-            RGBColor(120, 120, 120),
-        )))?;
-        let dy = p.y[j] - y;
-        let a2 = p.radius[j] * p.radius[j] - dy * dy;
-        if a2 > 0.0 {
-            let section = circle(p.x[j], p.z[j], a2.sqrt());
-            chart.draw_series(std::iter::once(Polygon::new(
-                section,
-                RGBColor(200, 60, 40).mix(0.6).filled(),
+        // Every sphere as seen along y (outlined, as the thesis draws them),
+        // and filled where it cuts the plane.
+        let p = &scene.particles;
+        let circle = |x: f64, z: f64, a: f64| -> Vec<(f64, f64)> {
+            (0..=48)
+                .map(|k| {
+                    let t = k as f64 / 48.0 * std::f64::consts::TAU;
+                    (x + a * t.cos(), z + a * t.sin())
+                })
+                .collect()
+        };
+        for j in 0..p.len() {
+            let outline = circle(p.x[j], p.z[j], p.radius[j]);
+            chart.draw_series(std::iter::once(PathElement::new(
+                outline,
+                RGBColor(120, 120, 120),
             )))?;
+            let dy = p.y[j] - y;
+            let a2 = p.radius[j] * p.radius[j] - dy * dy;
+            if a2 > 0.0 {
+                let section = circle(p.x[j], p.z[j], a2.sqrt());
+                chart.draw_series(std::iter::once(Polygon::new(
+                    section,
+                    RGBColor(200, 60, 40).mix(0.6).filled(),
+                )))?;
+            }
         }
+        root.present()?;
+        Ok(())
     }
-    root.present()?;
-    Ok(())
 }
