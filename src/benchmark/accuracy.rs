@@ -2,10 +2,10 @@
 //! direct sum, the tree at the accuracy control's choice from 10³ spheres
 //! up, and GMRES over its tolerance against dense LU.
 
-use super::{HeapProbe, cloud, relative_error, rigid_motion, timed};
+use super::{HeapProbe, cloud, relative_error, rigid_motion_problem, timed};
 use crate::operator::far_field::tree_for_accuracy;
 use crate::operator::{Blocks, DirectMobility, TreeMobility, TreeParams};
-use crate::problem::{Problem, SolveOptions, solve};
+use crate::problem::solve;
 use crate::scene::{FarField, Method};
 use crate::solver::LinearOperator;
 
@@ -137,13 +137,7 @@ pub struct TolerancePoint {
 
 /// GMRES (direct sum) at each tolerance against LU's forces, 6N.
 pub fn gmres_tolerance(n: usize, fraction: f64, tolerances: &[f64]) -> Vec<TolerancePoint> {
-    let mut scene = cloud(n, fraction, 7);
-    rigid_motion(&mut scene);
-    let mut options = SolveOptions::from_scene(&scene);
-    options.problem = Problem::Resistance;
-    options.rotation = true;
-    options.far_field = FarField::Exact;
-    options.method = Method::Lu;
+    let (scene, mut options) = rigid_motion_problem(n, fraction, true);
     let Ok(reference) = solve(&scene, &options) else {
         return Vec::new();
     };
@@ -179,13 +173,7 @@ pub struct TreeSolvePoint {
 /// The resistance problem (3N) by GMRES with the tree at each accuracy,
 /// against LU's forces: what the tree's accuracy buys in the forces.
 pub fn tree_resistance(n: usize, fraction: f64, accuracies: &[f64]) -> (f64, Vec<TreeSolvePoint>) {
-    let mut scene = cloud(n, fraction, 7);
-    rigid_motion(&mut scene);
-    let mut options = SolveOptions::from_scene(&scene);
-    options.problem = Problem::Resistance;
-    options.rotation = false;
-    options.far_field = FarField::Exact;
-    options.method = Method::Lu;
+    let (scene, mut options) = rigid_motion_problem(n, fraction, false);
     let (reference, lu_seconds) = timed(|| solve(&scene, &options));
     let Ok(reference) = reference else {
         return (f64::NAN, Vec::new());

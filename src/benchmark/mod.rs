@@ -14,7 +14,8 @@ pub mod scaling;
 
 pub use crate::memory::HeapProbe;
 use crate::memory::meminfo_bytes;
-use crate::scene::Scene;
+use crate::problem::{Problem, SolveOptions};
+use crate::scene::{FarField, Method, Scene};
 use std::path::Path;
 use std::time::Instant;
 
@@ -88,6 +89,19 @@ pub fn cloud(n: usize, fraction: f64, seed: u64) -> Scene {
     let text =
         format!("[[cloud]]\ncount = {n}\ncloud_radius = {radius}\nmin_gap = 0.01\nseed = {seed}\n");
     Scene::parse(&text, Path::new("<bench cloud>")).expect("bench clouds are valid scenes")
+}
+
+/// The resistance problem of the comparisons: the cloud of `n` at
+/// `fraction` in rigid motion, and options for its dense-LU reference.
+pub fn rigid_motion_problem(n: usize, fraction: f64, rotation: bool) -> (Scene, SolveOptions) {
+    let mut scene = cloud(n, fraction, 7);
+    rigid_motion(&mut scene);
+    let mut options = SolveOptions::from_scene(&scene);
+    options.problem = Problem::Resistance;
+    options.rotation = rotation;
+    options.far_field = FarField::Exact;
+    options.method = Method::Lu;
+    (scene, options)
 }
 
 /// The resistance problem's right-hand side: every sphere moves down at unit

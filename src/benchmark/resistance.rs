@@ -3,9 +3,9 @@
 //! calls timed, with the memory each path adds and the GMRES answer's
 //! difference from LU's.
 
-use super::{HeapProbe, cloud, relative_error, rigid_motion, timed};
+use super::{HeapProbe, relative_error, rigid_motion_problem, timed};
 use crate::operator::{Blocks, DenseMobility};
-use crate::problem::{Problem, SolveOptions, solve};
+use crate::problem::solve;
 use crate::scene::{FarField, Method};
 use crate::solver::lu::DenseLu;
 
@@ -52,15 +52,12 @@ pub const GMRES_TOLERANCE: f64 = 1e-10;
 /// Solves the cloud of `n` spheres at `fraction` on each of `paths`, the
 /// first being the reference of the others' errors.
 pub fn compare(n: usize, fraction: f64, rotation: bool, paths: &[Path]) -> Vec<SolveRow> {
-    let mut scene = cloud(n, fraction, 7);
-    rigid_motion(&mut scene);
+    let (scene, base) = rigid_motion_problem(n, fraction, rotation);
     let blocks = Blocks::from_rotation(rotation);
     let mut reference: Option<(Vec<f64>, Path)> = None;
     let mut rows = Vec::new();
     for &path in paths {
-        let mut options = SolveOptions::from_scene(&scene);
-        options.problem = Problem::Resistance;
-        options.rotation = rotation;
+        let mut options = base.clone();
         options.gmres.tolerance = GMRES_TOLERANCE;
         options.method = if path == Path::Lu {
             Method::Lu
