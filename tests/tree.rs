@@ -230,3 +230,25 @@ fn runs_with_the_tree_take_the_steps_of_runs_with_exact_sums() {
         "tree {tree} steps, exact {exact}"
     );
 }
+
+#[test]
+fn tree_at_chosen_targets_gives_the_products_numbers() {
+    let p = cloud("[[cloud]]\ncount = 2000\ncloud_radius = 30.0\nseed = 6\n");
+    for blocks in [Blocks::Translation, Blocks::TranslationRotation] {
+        let tree = TreeMobility::new(&p, blocks, TreeParams::default());
+        let v = loads(&p, blocks);
+        let mut all = vec![0.0; v.len()];
+        tree.apply(&v, &mut all);
+        let targets = [0, 1, 777, 1999, 1000, 1];
+        let n = p.len();
+        for (&k, got) in targets.iter().zip(tree.apply_at(&v, &targets)) {
+            // The same leaf sums, so the same bits.
+            assert_eq!(got[..3], all[3 * k..3 * k + 3], "u of {k}");
+            if blocks.rotation() {
+                assert_eq!(got[3..], all[3 * n + 3 * k..3 * n + 3 * k + 3], "ω of {k}");
+            } else {
+                assert_eq!(got[3..], [0.0; 3]);
+            }
+        }
+    }
+}

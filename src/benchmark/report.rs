@@ -285,8 +285,10 @@ fn resistance_section(r: &mut Report, sets: &Sets, machine: &Machine) -> Result<
         "`M F = U` for a cloud of N unit spheres at random in a ball at volume \
          fraction {:.0}%, every sphere moving down at unit speed (and, for 6N, \
          spinning at 0.1 about x). Each time is one whole `problem::solve` call: \
-         LU = dense assembly + faer factorisation + solve; GMRES = operator and \
-         preconditioner set-up + iterations to a relative residual of {:.0e} \
+         LU = dense assembly (the set-up) + faer factorisation + solve; GMRES = \
+         set-up (the operator, with the tree's accuracy control, and the \
+         preconditioner: above 64 spheres the two-level one, whose coarse \
+         matrix takes a scalar pass over all pairs) + iterations to a relative residual of {:.0e} \
          (direct sum), or of the tree's accuracy 1e-3 (tree; its residual is \
          that of the tree's own operator). Memory is the \
          peak heap memory the call allocated beyond what existed before it \
@@ -306,6 +308,7 @@ fn resistance_section(r: &mut Report, sets: &Sets, machine: &Machine) -> Result<
                 blocks_name(row.blocks).into(),
                 row.path.label().into(),
                 secs(row.seconds),
+                secs(row.setup_seconds),
                 if row.path == SolverPath::Lu {
                     "—".into()
                 } else {
@@ -327,6 +330,7 @@ fn resistance_section(r: &mut Report, sets: &Sets, machine: &Machine) -> Result<
             "unknowns",
             "path",
             "seconds",
+            "of which set-up",
             "GMRES iterations",
             "residual",
             "memory MiB",

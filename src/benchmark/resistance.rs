@@ -35,6 +35,9 @@ pub struct SolveRow {
     pub fraction: f64,
     pub path: Path,
     pub seconds: f64,
+    /// Of which set-up: dense assembly, or the operator (with the tree's
+    /// accuracy control) and the preconditioner.
+    pub setup_seconds: f64,
     pub iterations: usize,
     /// True relative residual of the solved system.
     pub residual: f64,
@@ -86,6 +89,7 @@ pub fn compare(n: usize, fraction: f64, rotation: bool, paths: &[Path]) -> Vec<S
             fraction,
             path,
             seconds,
+            setup_seconds: solution.stats.setup_seconds,
             iterations: solution.stats.iterations,
             residual: solution.stats.residual,
             peak_mib,
@@ -173,6 +177,7 @@ mod tests {
             fraction: 0.1,
             path,
             seconds,
+            setup_seconds: 0.0,
             iterations: 0,
             residual: 0.0,
             peak_mib: 0.0,

@@ -159,23 +159,18 @@ fn sample(n: usize) -> Vec<usize> {
     (0..count).map(|k| (k * n) / count).collect()
 }
 
-/// `‖U_tree − U_exact‖ / ‖U_exact‖` over the sampled targets for loads `v`.
-pub fn sampled_error(p: &Particles, blocks: Blocks, op: &impl LinearOperator, v: &[f64]) -> f64 {
-    let n = p.len();
-    let mut approx = vec![0.0; v.len()];
-    op.apply(v, &mut approx);
+/// `‖U_tree − U_exact‖ / ‖U_exact‖` over the sampled targets for loads `v`
+/// (the tree evaluated at those targets alone, [`TreeMobility::apply_at`]).
+pub fn sampled_error(p: &Particles, blocks: Blocks, tree: &TreeMobility, v: &[f64]) -> f64 {
+    let targets = sample(p.len());
+    let approx = tree.apply_at(v, &targets);
+    let components = if blocks.rotation() { 6 } else { 3 };
     let (mut diff, mut size) = (0.0, 0.0);
-    for i in sample(n) {
+    for (&i, a) in targets.iter().zip(&approx) {
         let exact = exact_velocity(p, blocks, v, i);
-        let components = if blocks.rotation() { 6 } else { 3 };
-        for (c, e) in exact.iter().enumerate().take(components) {
-            let a = if c < 3 {
-                approx[3 * i + c]
-            } else {
-                approx[3 * n + 3 * i + c - 3]
-            };
-            diff += (a - e) * (a - e);
-            size += e * e;
+        for c in 0..components {
+            diff += (a[c] - exact[c]) * (a[c] - exact[c]);
+            size += exact[c] * exact[c];
         }
     }
     if size == 0.0 {

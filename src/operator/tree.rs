@@ -116,7 +116,7 @@ pub struct TreeMobility {
     x: Vec<[f64; 3]>,
     a: Vec<f64>,
     nodes: Vec<Node>,
-    /// Leaf node indices, in sorted order of their ranges.
+    /// Leaf node indices, in breadth-first order (not that of their ranges).
     leaves: Vec<usize>,
     /// Per leaf: far nodes and near leaves, as ranges of `far` and `near`.
     far_ranges: Vec<(usize, usize)>,
@@ -136,6 +136,10 @@ pub struct TreeMobility {
 
 /// A target's velocity and angular velocity.
 type Sums = ([f64; 3], [f64; 3]);
+
+/// Sorted forces and torques, the nodes' moments, and the loads packed in
+/// the leaves' blocks ([`TreeMobility::prepare`]).
+type Prepared = (Vec<[f64; 3]>, Vec<[f64; 3]>, Vec<Moments>, Vec<LoadBlock>);
 
 fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
     [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
@@ -679,6 +683,30 @@ impl LinearOperator for TreeMobility {
     fn apply(&self, input: &[f64], output: &mut [f64]) {
         let n = self.order.len();
         let rotation = self.blocks.rotation();
+        let (f, t, moments, loads) = self.prepare(input);
+        let sums: Vec<Vec<Sums>> = (0..self.leaves.len())
+            .into_par_iter()
+            .map(|l| self.leaf_sums_dispatch(l, &f, &t, &loads, &moments))
+            .collect();
+        for (l, leaf_sums) in sums.iter().enumerate() {
+            let node = &self.nodes[self.leaves[l]];
+            for (i, (u, w)) in (node.start..node.end).zip(leaf_sums) {
+                let k = self.order[i];
+                output[3 * k..3 * k + 3].copy_from_slice(u);
+                if rotation {
+                    output[3 * n + 3 * k..3 * n + 3 * k + 3].copy_from_slice(w);
+                }
+            }
+        }
+    }
+}
+
+impl TreeMobility {
+    /// The loads in sorted order, the nodes' moments and the loads packed
+    /// like the leaves' sources: what every leaf's sums read.
+    fn prepare(&self, input: &[f64]) -> Prepared {
+        let n = self.order.len();
+        let rotation = self.blocks.rotation();
         let f: Vec<[f64; 3]> = self
             .order
             .iter()
@@ -714,24 +742,45 @@ impl LinearOperator for TreeMobility {
                 b
             })
             .collect();
-        let sums: Vec<Vec<Sums>> = (0..self.leaves.len())
-            .into_par_iter()
-            .map(|l| self.leaf_sums_dispatch(l, &f, &t, &loads, &moments))
-            .collect();
-        for (l, leaf_sums) in sums.iter().enumerate() {
-            let node = &self.nodes[self.leaves[l]];
-            for (i, (u, w)) in (node.start..node.end).zip(leaf_sums) {
-                let k = self.order[i];
-                output[3 * k..3 * k + 3].copy_from_slice(u);
-                if rotation {
-                    output[3 * n + 3 * k..3 * n + 3 * k + 3].copy_from_slice(w);
-                }
-            }
-        }
+        (f, t, moments, loads)
     }
-}
 
-impl TreeMobility {
+    /// The velocity and angular velocity (zero without rotation) of the
+    /// spheres `targets` (original indices) alone, the same numbers as
+    /// [`LinearOperator::apply`] gives them, from the sums of only the
+    /// leaves that hold them: the accuracy control's sampled check costs
+    /// the moments, O(N), instead of a whole product.
+    pub fn apply_at(&self, input: &[f64], targets: &[usize]) -> Vec<[f64; 6]> {
+        let (f, t, moments, loads) = self.prepare(input);
+        let mut sorted = vec![0; self.order.len()];
+        for (i, &k) in self.order.iter().enumerate() {
+            sorted[k] = i;
+        }
+        let mut leaf_of_sorted = vec![0; self.order.len()];
+        for (l, &node) in self.leaves.iter().enumerate() {
+            leaf_of_sorted[self.nodes[node].start..self.nodes[node].end].fill(l);
+        }
+        let leaf_of = |i: usize| leaf_of_sorted[i];
+        let mut wanted: Vec<usize> = targets.iter().map(|&k| leaf_of(sorted[k])).collect();
+        wanted.sort_unstable();
+        wanted.dedup();
+        let sums: Vec<Vec<Sums>> = wanted
+            .par_iter()
+            .map(|&l| self.leaf_sums_dispatch(l, &f, &t, &loads, &moments))
+            .collect();
+        targets
+            .iter()
+            .map(|&k| {
+                let (i, l) = (sorted[k], leaf_of(sorted[k]));
+                let leaf = wanted
+                    .binary_search(&l)
+                    .expect("every target's leaf was summed");
+                let (u, w) = sums[leaf][i - self.nodes[self.leaves[l]].start];
+                [u[0], u[1], u[2], w[0], w[1], w[2]]
+            })
+            .collect()
+    }
+
     /// Runs [`Self::leaf_sums`] with the best vector type of this processor.
     fn leaf_sums_dispatch(
         &self,
