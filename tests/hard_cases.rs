@@ -6,7 +6,7 @@
 
 mod common;
 
-use sediment::benchmark::hard_cases::resistance_cases;
+use sediment::benchmark::hard_cases::{self, resistance_cases};
 use sediment::dynamics::model::Model;
 use sediment::dynamics::simulation::{RunOptions, Simulation};
 use sediment::operator::far_field::tree_for_accuracy;
@@ -78,13 +78,7 @@ fn tree_meets_its_accuracy_on_a_tight_cluster_inside_a_sparse_cloud() {
 
 /// A vertical pair from rest for `t_end` at Stokes number `st`.
 fn inertial_pair(st: f64, t_end: f64) -> Vec<f64> {
-    // St = a³ (γ + ½) Re / 9 with a = 1, γ = 1.2.
-    let re = 9.0 * st / 1.7;
-    let s = scene(&format!(
-        "[fluid]\nreynolds = {re:?}\n[physics]\ninertia = \"inertial\"\n[run]\n\
-         t_end = {t_end:?}\noutput_interval = {t_end:?}\n\
-         [[particle]]\nposition = [0.0, 0.0, 0.0]\n[[particle]]\nposition = [0.0, 0.0, 4.0]\n"
-    ));
+    let s = scene(&hard_cases::inertial_pair(st, t_end));
     let sim = Simulation::new(&s, Model::choose(&s), RunOptions::from_scene(&s)).unwrap();
     let mut progress = sim.start();
     let mut last = Vec::new();

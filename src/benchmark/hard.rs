@@ -2,7 +2,7 @@
 //! on each resistance case, the tight cluster in a sparse cloud with the
 //! tree, and the inertial pair over Stokes numbers.
 
-use super::hard_cases::resistance_cases;
+use super::hard_cases::{inertial_pair, resistance_cases};
 use super::{relative_error, rigid_motion, timed};
 use crate::dynamics::model::Model;
 use crate::dynamics::simulation::{RunOptions, Simulation};
@@ -110,16 +110,10 @@ pub fn stokes_rows(stokes_numbers: &[f64]) -> Vec<StokesCase> {
         .iter()
         .filter_map(|&st| {
             let t_end = (30.0 * st).max(1.0);
-            let s = scene(&format!(
-                "[fluid]\nreynolds = {:?}\n[physics]\ninertia = \"inertial\"\n[run]\n\
-                 t_end = {t_end:?}\noutput_interval = {t_end:?}\n\
-                 [[particle]]\nposition = [0.0, 0.0, 0.0]\n[[particle]]\nposition = [0.0, 0.0, 4.0]\n",
-                9.0 * st / 1.7
-            ));
+            let s = scene(&inertial_pair(st, t_end));
             let sim = Simulation::new(&s, Model::choose(&s), RunOptions::from_scene(&s)).ok()?;
             let mut progress = sim.start();
-            let (result, seconds) =
-                timed(|| sim.advance(&mut progress, |_, _| Ok(()), || false));
+            let (result, seconds) = timed(|| sim.advance(&mut progress, |_, _| Ok(()), || false));
             result.ok()?;
             Some(StokesCase {
                 stokes: st,

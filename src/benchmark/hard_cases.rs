@@ -91,3 +91,15 @@ pub fn resistance_cases() -> Vec<Case> {
     ));
     cases
 }
+
+/// A vertical pair at distance 4 from rest, inertial model, at Stokes number
+/// `stokes` (St = a³ (γ + ½) Re / 9 with a = 1, γ = 1.2, so Re = 9 St / 1.7),
+/// run for `t_end`: the stiff-to-inertial sweep of the hard cases.
+pub fn inertial_pair(stokes: f64, t_end: f64) -> String {
+    format!(
+        "[fluid]\nreynolds = {:?}\n[physics]\ninertia = \"inertial\"\n[run]\n\
+         t_end = {t_end:?}\noutput_interval = {t_end:?}\n\
+         [[particle]]\nposition = [0.0, 0.0, 0.0]\n[[particle]]\nposition = [0.0, 0.0, 4.0]\n",
+        9.0 * stokes / 1.7
+    )
+}
