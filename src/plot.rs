@@ -34,6 +34,24 @@ pub fn plot_error(e: Box<dyn std::error::Error>) -> Error {
     Error::Unsupported(format!("drawing a plot failed: {e}"))
 }
 
+/// A circle of `radius` about `centre` as a closed polyline of 48 sides.
+pub fn circle(centre: (f64, f64), radius: f64) -> Vec<(f64, f64)> {
+    (0..=48)
+        .map(|k| {
+            let t = k as f64 / 48.0 * std::f64::consts::TAU;
+            (centre.0 + radius * t.cos(), centre.1 + radius * t.sin())
+        })
+        .collect()
+}
+
+/// The two strokes of an arrow head at `tip` for an arrow of direction and
+/// length `along`, each `back` times the arrow's length, 20° off its line.
+pub fn arrow_head(tip: (f64, f64), along: (f64, f64), back: f64) -> [[(f64, f64); 2]; 2] {
+    let (hx, hy) = (-back * along.0, -back * along.1);
+    [(0.94, 0.34), (0.94, -0.34)]
+        .map(|(c, s)| [tip, (tip.0 + c * hx - s * hy, tip.1 + s * hx + c * hy)])
+}
+
 /// One curve of a [`LinePlot`].
 pub struct Series {
     pub label: String,

@@ -10,6 +10,7 @@
 
 use super::with_threads;
 use crate::error::Error;
+use crate::plot::{arrow_head, circle, register_fonts};
 use crate::problem::{SolveOptions, solve};
 use crate::scene::Scene;
 use clap::{Args, ValueEnum};
@@ -206,7 +207,7 @@ fn draw(
     let aspect = (z_hi - z_lo) / (x_hi - x_lo);
     let width = 760u32;
     let height = ((width as f64 - 75.0) * aspect + 90.0).clamp(300.0, 1400.0) as u32;
-    crate::plot::register_fonts();
+    register_fonts();
     let size = (width, height);
     let picture = Picture {
         scene,
@@ -275,26 +276,15 @@ impl Picture<'_> {
             let (dx, dz) = (u[0] * scale, u[2] * scale);
             let tip = (x + dx, z + dz);
             chart.draw_series(std::iter::once(PathElement::new([(*x, *z), tip], blue)))?;
-            // Arrow head: two short strokes back from the tip.
-            let (hx, hz) = (-0.3 * dx, -0.3 * dz);
-            for (c, s) in [(0.94f64, 0.34f64), (0.94, -0.34)] {
-                let head = (tip.0 + c * hx - s * hz, tip.1 + s * hx + c * hz);
-                chart.draw_series(std::iter::once(PathElement::new([tip, head], blue)))?;
+            for stroke in arrow_head(tip, (dx, dz), 0.3) {
+                chart.draw_series(std::iter::once(PathElement::new(stroke, blue)))?;
             }
         }
         // Every sphere as seen along y (outlined, as the thesis draws them),
         // and filled where it cuts the plane.
         let p = &scene.particles;
-        let circle = |x: f64, z: f64, a: f64| -> Vec<(f64, f64)> {
-            (0..=48)
-                .map(|k| {
-                    let t = k as f64 / 48.0 * std::f64::consts::TAU;
-                    (x + a * t.cos(), z + a * t.sin())
-                })
-                .collect()
-        };
         for j in 0..p.len() {
-            let outline = circle(p.x[j], p.z[j], p.radius[j]);
+            let outline = circle((p.x[j], p.z[j]), p.radius[j]);
             chart.draw_series(std::iter::once(PathElement::new(
                 outline,
                 RGBColor(120, 120, 120),
@@ -302,7 +292,7 @@ impl Picture<'_> {
             let dy = p.y[j] - y;
             let a2 = p.radius[j] * p.radius[j] - dy * dy;
             if a2 > 0.0 {
-                let section = circle(p.x[j], p.z[j], a2.sqrt());
+                let section = circle((p.x[j], p.z[j]), a2.sqrt());
                 chart.draw_series(std::iter::once(Polygon::new(
                     section,
                     RGBColor(200, 60, 40).mix(0.6).filled(),

@@ -3,7 +3,7 @@
 
 use super::with_threads;
 use crate::error::Error;
-use crate::plot::{plot_error, register_fonts};
+use crate::plot::{arrow_head, circle, plot_error, register_fonts};
 use crate::problem::{SolveOptions, solve};
 use crate::scene::Scene;
 use crate::twin_multipole::{Coefficients, TERMS};
@@ -472,12 +472,7 @@ fn plot_snapshots(
             .y_desc("z (sphere radii)")
             .draw()?;
         for (i, (_, p)) in frame.iter().enumerate() {
-            let outline: Vec<(f64, f64)> = (0..=48)
-                .map(|k| {
-                    let a = k as f64 / 48.0 * std::f64::consts::TAU;
-                    (p[0] + a.cos(), p[2] + a.sin())
-                })
-                .collect();
+            let outline = circle((p[0], p[2]), 1.0);
             let colour = Palette99::pick(i).to_rgba();
             chart.draw_series(std::iter::once(Polygon::new(
                 outline,
@@ -621,15 +616,7 @@ fn plot_top_view(
     let longest = spin.iter().map(|s| s[0].hypot(s[1])).fold(1e-300, f64::max);
     let red = RGBColor(200, 60, 40);
     for (k, top) in spin.iter().enumerate() {
-        let outline: Vec<(f64, f64)> = (0..=48)
-            .map(|i| {
-                let t = i as f64 / 48.0 * std::f64::consts::TAU;
-                (
-                    p.x[k] + p.radius[k] * t.cos(),
-                    p.y[k] + p.radius[k] * t.sin(),
-                )
-            })
-            .collect();
+        let outline = circle((p.x[k], p.y[k]), p.radius[k]);
         chart.draw_series(std::iter::once(Polygon::new(
             outline,
             red.mix(0.35).filled(),
@@ -640,10 +627,8 @@ fn plot_top_view(
         let tip = (x0 + dx, y0 + dy);
         let blue = RGBColor(30, 80, 180).stroke_width(3);
         chart.draw_series(std::iter::once(PathElement::new([(x0, y0), tip], blue)))?;
-        for (c, s) in [(0.94f64, 0.34f64), (0.94, -0.34)] {
-            let (hx, hy) = (-0.35 * dx, -0.35 * dy);
-            let head = (tip.0 + c * hx - s * hy, tip.1 + s * hx + c * hy);
-            chart.draw_series(std::iter::once(PathElement::new([tip, head], blue)))?;
+        for stroke in arrow_head(tip, (dx, dy), 0.35) {
+            chart.draw_series(std::iter::once(PathElement::new(stroke, blue)))?;
         }
     }
     root.present()?;
