@@ -45,6 +45,7 @@ use crate::particles::Particles;
 use crate::simd::{Portable4, Real, Vector, WIDTH};
 use crate::solver::LinearOperator;
 use rayon::prelude::*;
+use std::sync::Arc;
 
 /// How the tree trades accuracy for speed.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
@@ -106,16 +107,12 @@ struct Moments {
     t: [f64; 3],
 }
 
-/// The octree mobility operator.
-pub struct TreeMobility {
-    blocks: Blocks,
-    params: TreeParams,
+/// What a tree keeps when its spheres move ([`TreeMobility::refit`]): the
+/// sorted order, the leaves, their interaction lists and the lane layout of
+/// their packed sources.
+struct Structure {
     /// `order[k]`: the original index of the k-th sphere in Morton order.
     order: Vec<usize>,
-    /// Sorted centres and radii.
-    x: Vec<[f64; 3]>,
-    a: Vec<f64>,
-    nodes: Vec<Node>,
     /// Leaf node indices, in breadth-first order (not that of their ranges).
     leaves: Vec<usize>,
     /// Per leaf: far nodes and near leaves, as ranges of `far` and `near`.
@@ -123,13 +120,27 @@ pub struct TreeMobility {
     far: Vec<u32>,
     near_ranges: Vec<(usize, usize)>,
     near: Vec<u32>,
-    /// Every leaf's spheres packed in blocks of [`WIDTH`] for the vector
-    /// loop of the direct sum (padded per leaf); `block_ranges[node]` are a
-    /// leaf's blocks, and `slots` the sorted sphere of every lane (`None`
+    /// `block_ranges[node]`: a leaf's blocks of [`WIDTH`] packed sources
+    /// (padded per leaf); `slots`: the sorted sphere of every lane (`None`
     /// for padding).
-    source_blocks: Vec<SourceBlock>,
     block_ranges: Vec<(usize, usize)>,
     slots: Vec<Option<usize>>,
+}
+
+/// The octree mobility operator.
+pub struct TreeMobility {
+    blocks: Blocks,
+    params: TreeParams,
+    /// Shared with the refits of this tree.
+    structure: Arc<Structure>,
+    /// Sorted centres and radii.
+    x: Vec<[f64; 3]>,
+    a: Vec<f64>,
+    /// The cells, their expansion centres and reaches at these positions.
+    nodes: Vec<Node>,
+    /// Every leaf's spheres as the vector loop of the direct sum reads
+    /// them, laid out by `structure.slots`.
+    source_blocks: Vec<SourceBlock>,
     /// Overlapping pairs, by sorted index: summed with the exact forms.
     overlaps: OverlapLists,
 }
@@ -137,9 +148,15 @@ pub struct TreeMobility {
 /// A target's velocity and angular velocity.
 type Sums = ([f64; 3], [f64; 3]);
 
-/// Sorted forces and torques, the nodes' moments, and the loads packed in
-/// the leaves' blocks ([`TreeMobility::prepare`]).
-type Prepared = (Vec<[f64; 3]>, Vec<[f64; 3]>, Vec<Moments>, Vec<LoadBlock>);
+/// What every leaf's sums read of one load ([`TreeMobility::prepare`]).
+struct Prepared {
+    /// Forces and torques in sorted order (torques empty without rotation).
+    f: Vec<[f64; 3]>,
+    t: Vec<[f64; 3]>,
+    moments: Vec<Moments>,
+    /// The loads packed like the leaves' sources.
+    loads: Vec<LoadBlock>,
+}
 
 fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
     [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
@@ -220,22 +237,25 @@ impl TreeMobility {
             near_ranges.push((near.len(), near.len() + nl.len()));
             near.extend(nl);
         }
-        let (source_blocks, block_ranges, slots) = pack_leaves(&nodes, &leaves, &x, &a);
+        let (block_ranges, slots) = leaf_layout(&nodes, &leaves);
+        let source_blocks = pack_sources(&slots, &x, &a);
         Self {
             blocks,
             params,
-            order,
+            structure: Arc::new(Structure {
+                order,
+                leaves,
+                far_ranges,
+                far,
+                near_ranges,
+                near,
+                block_ranges,
+                slots,
+            }),
             x,
             a,
             nodes,
-            leaves,
-            far_ranges,
-            far,
-            near_ranges,
-            near,
             source_blocks,
-            block_ranges,
-            slots,
             overlaps,
         }
     }
@@ -250,28 +270,24 @@ impl TreeMobility {
     /// positions, so the accuracy holds while the spheres move little
     /// against the cells' sizes (one step).
     pub fn refit(&self, particles: &Particles) -> Self {
-        assert_eq!(particles.len(), self.order.len(), "refit keeps the spheres");
-        let (x, a) = sorted_spheres(particles, &self.order);
+        let structure = &self.structure;
+        assert_eq!(
+            particles.len(),
+            structure.order.len(),
+            "refit keeps the spheres"
+        );
+        let (x, a) = sorted_spheres(particles, &structure.order);
         let mut nodes = self.nodes.clone();
         fit_nodes(&mut nodes, &x, &a);
-        let overlaps = overlap_lists(&x, &a);
-        let (source_blocks, block_ranges, slots) = pack_leaves(&nodes, &self.leaves, &x, &a);
         Self {
             blocks: self.blocks,
             params: self.params,
-            order: self.order.clone(),
+            structure: Arc::clone(structure),
+            source_blocks: pack_sources(&structure.slots, &x, &a),
+            overlaps: overlap_lists(&x, &a),
             x,
             a,
             nodes,
-            leaves: self.leaves.clone(),
-            far_ranges: self.far_ranges.clone(),
-            far: self.far.clone(),
-            near_ranges: self.near_ranges.clone(),
-            near: self.near.clone(),
-            source_blocks,
-            block_ranges,
-            slots,
-            overlaps,
         }
     }
 
@@ -565,45 +581,47 @@ fn overlap_lists(x: &[[f64; 3]], a: &[f64]) -> OverlapLists {
     ))
 }
 
-/// The leaves' spheres as the vector loop reads them: the blocks, each
-/// node's range of them, and the sorted sphere of every lane.
-type PackedLeaves = (Vec<SourceBlock>, Vec<(usize, usize)>, Vec<Option<usize>>);
+/// The lanes of every leaf's packed sources: each node's range of blocks of
+/// [`WIDTH`] (leaves padded to whole blocks), and the sorted sphere of every
+/// lane (`None` for padding).
+fn leaf_layout(nodes: &[Node], leaves: &[usize]) -> (Vec<(usize, usize)>, Vec<Option<usize>>) {
+    let mut block_ranges = vec![(0, 0); nodes.len()];
+    let mut slots = Vec::new();
+    for &leaf in leaves {
+        let first = slots.len() / WIDTH;
+        let (start, end) = (nodes[leaf].start, nodes[leaf].end);
+        for chunk_start in (start..end).step_by(WIDTH) {
+            slots.extend((chunk_start..chunk_start + WIDTH).map(|j| (j < end).then_some(j)));
+        }
+        block_ranges[leaf] = (first, slots.len() / WIDTH);
+    }
+    (block_ranges, slots)
+}
 
-/// Every leaf's spheres packed in blocks of [`WIDTH`] (padded per leaf with
-/// far-away dummies).
-fn pack_leaves(nodes: &[Node], leaves: &[usize], x: &[[f64; 3]], a: &[f64]) -> PackedLeaves {
+/// The sorted spheres packed in the lanes of `slots`, padding far away.
+fn pack_sources(slots: &[Option<usize>], x: &[[f64; 3]], a: &[f64]) -> Vec<SourceBlock> {
     let padding = SourceBlock {
         x: [FAR_AWAY; WIDTH],
         y: [FAR_AWAY; WIDTH],
         z: [FAR_AWAY; WIDTH],
         ..Default::default()
     };
-    let mut source_blocks = Vec::new();
-    let mut block_ranges = vec![(0, 0); nodes.len()];
-    let mut slots = Vec::new();
-    for &leaf in leaves {
-        let first = source_blocks.len();
-        let (start, end) = (nodes[leaf].start, nodes[leaf].end);
-        for chunk_start in (start..end).step_by(WIDTH) {
+    slots
+        .chunks_exact(WIDTH)
+        .map(|lanes| {
             let mut b = padding;
-            for l in 0..WIDTH {
-                let j = chunk_start + l;
-                if j < end {
+            for (l, slot) in lanes.iter().enumerate() {
+                if let Some(j) = *slot {
                     b.x[l] = x[j][0];
                     b.y[l] = x[j][1];
                     b.z[l] = x[j][2];
                     b.radius[l] = a[j];
                     b.radius2[l] = a[j] * a[j];
-                    slots.push(Some(j));
-                } else {
-                    slots.push(None);
                 }
             }
-            source_blocks.push(b);
-        }
-        block_ranges[leaf] = (first, source_blocks.len());
-    }
-    (source_blocks, block_ranges, slots)
+            b
+        })
+        .collect()
 }
 
 /// The octree over the Morton-sorted `codes`, breadth first so that every
@@ -677,21 +695,21 @@ fn interaction_lists(nodes: &[Node], leaf: usize, theta: f64) -> (Vec<u32>, Vec<
 
 impl LinearOperator for TreeMobility {
     fn dim(&self) -> usize {
-        self.blocks.dim(self.order.len())
+        self.blocks.dim(self.structure.order.len())
     }
 
     fn apply(&self, input: &[f64], output: &mut [f64]) {
-        let n = self.order.len();
+        let n = self.structure.order.len();
         let rotation = self.blocks.rotation();
-        let (f, t, moments, loads) = self.prepare(input);
-        let sums: Vec<Vec<Sums>> = (0..self.leaves.len())
+        let load = self.prepare(input);
+        let sums: Vec<Vec<Sums>> = (0..self.structure.leaves.len())
             .into_par_iter()
-            .map(|l| self.leaf_sums_dispatch(l, &f, &t, &loads, &moments))
+            .map(|l| self.leaf_sums_dispatch(l, &load))
             .collect();
         for (l, leaf_sums) in sums.iter().enumerate() {
-            let node = &self.nodes[self.leaves[l]];
+            let node = &self.nodes[self.structure.leaves[l]];
             for (i, (u, w)) in (node.start..node.end).zip(leaf_sums) {
-                let k = self.order[i];
+                let k = self.structure.order[i];
                 output[3 * k..3 * k + 3].copy_from_slice(u);
                 if rotation {
                     output[3 * n + 3 * k..3 * n + 3 * k + 3].copy_from_slice(w);
@@ -705,15 +723,17 @@ impl TreeMobility {
     /// The loads in sorted order, the nodes' moments and the loads packed
     /// like the leaves' sources: what every leaf's sums read.
     fn prepare(&self, input: &[f64]) -> Prepared {
-        let n = self.order.len();
+        let n = self.structure.order.len();
         let rotation = self.blocks.rotation();
         let f: Vec<[f64; 3]> = self
+            .structure
             .order
             .iter()
             .map(|&k| [input[3 * k], input[3 * k + 1], input[3 * k + 2]])
             .collect();
         let t: Vec<[f64; 3]> = if rotation {
-            self.order
+            self.structure
+                .order
                 .iter()
                 .map(|&k| {
                     let o = 3 * n + 3 * k;
@@ -725,6 +745,7 @@ impl TreeMobility {
         };
         let moments = self.moments(&f, &t);
         let loads: Vec<LoadBlock> = self
+            .structure
             .slots
             .chunks_exact(WIDTH)
             .map(|lanes| {
@@ -742,7 +763,12 @@ impl TreeMobility {
                 b
             })
             .collect();
-        (f, t, moments, loads)
+        Prepared {
+            f,
+            t,
+            moments,
+            loads,
+        }
     }
 
     /// The velocity and angular velocity (zero without rotation) of the
@@ -751,13 +777,13 @@ impl TreeMobility {
     /// leaves that hold them: the accuracy control's sampled check costs
     /// the moments, O(N), instead of a whole product.
     pub fn apply_at(&self, input: &[f64], targets: &[usize]) -> Vec<[f64; 6]> {
-        let (f, t, moments, loads) = self.prepare(input);
-        let mut sorted = vec![0; self.order.len()];
-        for (i, &k) in self.order.iter().enumerate() {
+        let load = self.prepare(input);
+        let mut sorted = vec![0; self.structure.order.len()];
+        for (i, &k) in self.structure.order.iter().enumerate() {
             sorted[k] = i;
         }
-        let mut leaf_of_sorted = vec![0; self.order.len()];
-        for (l, &node) in self.leaves.iter().enumerate() {
+        let mut leaf_of_sorted = vec![0; self.structure.order.len()];
+        for (l, &node) in self.structure.leaves.iter().enumerate() {
             leaf_of_sorted[self.nodes[node].start..self.nodes[node].end].fill(l);
         }
         let leaf_of = |i: usize| leaf_of_sorted[i];
@@ -766,7 +792,7 @@ impl TreeMobility {
         wanted.dedup();
         let sums: Vec<Vec<Sums>> = wanted
             .par_iter()
-            .map(|&l| self.leaf_sums_dispatch(l, &f, &t, &loads, &moments))
+            .map(|&l| self.leaf_sums_dispatch(l, &load))
             .collect();
         targets
             .iter()
@@ -775,56 +801,35 @@ impl TreeMobility {
                 let leaf = wanted
                     .binary_search(&l)
                     .expect("every target's leaf was summed");
-                let (u, w) = sums[leaf][i - self.nodes[self.leaves[l]].start];
+                let (u, w) = sums[leaf][i - self.nodes[self.structure.leaves[l]].start];
                 [u[0], u[1], u[2], w[0], w[1], w[2]]
             })
             .collect()
     }
 
     /// Runs [`Self::leaf_sums`] with the best vector type of this processor.
-    fn leaf_sums_dispatch(
-        &self,
-        l: usize,
-        f: &[[f64; 3]],
-        t: &[[f64; 3]],
-        loads: &[LoadBlock],
-        moments: &[Moments],
-    ) -> Vec<Sums> {
+    fn leaf_sums_dispatch(&self, l: usize, load: &Prepared) -> Vec<Sums> {
         #[cfg(target_arch = "x86_64")]
         if crate::simd::Avx2::available() {
             // SAFETY: the processor supports AVX2 and FMA, checked just above.
-            return unsafe { self.leaf_sums_avx2(l, f, t, loads, moments) };
+            return unsafe { self.leaf_sums_avx2(l, load) };
         }
-        self.leaf_sums_blocks::<Portable4>(l, f, t, loads, moments)
+        self.leaf_sums_blocks::<Portable4>(l, load)
     }
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2,fma")]
-    fn leaf_sums_avx2(
-        &self,
-        l: usize,
-        f: &[[f64; 3]],
-        t: &[[f64; 3]],
-        loads: &[LoadBlock],
-        moments: &[Moments],
-    ) -> Vec<Sums> {
-        self.leaf_sums_blocks::<crate::simd::Avx2>(l, f, t, loads, moments)
+    fn leaf_sums_avx2(&self, l: usize, load: &Prepared) -> Vec<Sums> {
+        self.leaf_sums_blocks::<crate::simd::Avx2>(l, load)
     }
 
     /// [`Self::leaf_sums`] with or without the rotation blocks.
     #[inline(always)]
-    fn leaf_sums_blocks<V: Vector>(
-        &self,
-        l: usize,
-        f: &[[f64; 3]],
-        t: &[[f64; 3]],
-        loads: &[LoadBlock],
-        moments: &[Moments],
-    ) -> Vec<Sums> {
+    fn leaf_sums_blocks<V: Vector>(&self, l: usize, load: &Prepared) -> Vec<Sums> {
         if self.blocks.rotation() {
-            self.leaf_sums::<V, true>(l, f, t, loads, moments)
+            self.leaf_sums::<V, true>(l, load)
         } else {
-            self.leaf_sums::<V, false>(l, f, t, loads, moments)
+            self.leaf_sums::<V, false>(l, load)
         }
     }
 
@@ -833,17 +838,16 @@ impl TreeMobility {
     /// pairs masked), the overlapping pairs by their exact forms, the far
     /// nodes by their expansions, and the self terms.
     #[inline(always)]
-    fn leaf_sums<V: Vector, const ROTATION: bool>(
-        &self,
-        l: usize,
-        f: &[[f64; 3]],
-        t: &[[f64; 3]],
-        loads: &[LoadBlock],
-        moments: &[Moments],
-    ) -> Vec<Sums> {
-        let node = &self.nodes[self.leaves[l]];
-        let (fs, fe) = self.far_ranges[l];
-        let (ns, ne) = self.near_ranges[l];
+    fn leaf_sums<V: Vector, const ROTATION: bool>(&self, l: usize, load: &Prepared) -> Vec<Sums> {
+        let Prepared {
+            f,
+            t,
+            moments,
+            loads,
+        } = load;
+        let node = &self.nodes[self.structure.leaves[l]];
+        let (fs, fe) = self.structure.far_ranges[l];
+        let (ns, ne) = self.structure.near_ranges[l];
         let zero = V::splat(0.0);
         // Plain loops, no closures: everything here must inline into the
         // AVX2 caller to be compiled with its instructions.
@@ -859,8 +863,8 @@ impl TreeMobility {
                 u: [zero; 3],
                 w: [zero; 3],
             };
-            for &s in &self.near[ns..ne] {
-                let (b0, b1) = self.block_ranges[s as usize];
+            for &s in &self.structure.near[ns..ne] {
+                let (b0, b1) = self.structure.block_ranges[s as usize];
                 accumulate::<V, ROTATION>(
                     &self.source_blocks[b0..b1],
                     &loads[b0..b1],
@@ -894,7 +898,7 @@ impl TreeMobility {
             let a = V::load(&lanes[3]);
             let mut u = [zero; 3];
             let mut w = [zero; 3];
-            for &s in &self.far[fs..fe] {
+            for &s in &self.structure.far[fs..fe] {
                 let s = s as usize;
                 self.expand(&self.nodes[s], &moments[s], x, a, &mut u, &mut w);
             }
@@ -957,6 +961,6 @@ impl Mobility for TreeMobility {
     }
 
     fn particles(&self) -> usize {
-        self.order.len()
+        self.structure.order.len()
     }
 }
