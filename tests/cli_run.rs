@@ -118,14 +118,25 @@ fn a_shorter_run_resumed_to_the_end_equals_the_whole_run() {
     assert!(String::from_utf8_lossy(&o.stderr).contains("differ"));
 }
 
-#[test]
-fn ctrl_c_leaves_a_run_that_resumes_to_the_same_trajectory() {
-    let dir = temp("interrupt");
-    // Enough spheres and contacts for a run of a few seconds.
+/// Spheres of the interrupted runs: enough, with contacts, for a run of a
+/// few seconds.
+const INTERRUPTED_SPHERES: usize = 300;
+
+/// The interrupted runs' scene run whole into `whole`, then started again
+/// into `cut` (its stderr to `stderr`) and awaited until `frames` frames of
+/// it are on disk: returns the scene, both directories and the running child.
+fn started_beside_a_whole_run(
+    name: &str,
+    stderr: Stdio,
+    frames: usize,
+) -> (String, PathBuf, PathBuf, std::process::Child) {
+    let dir = temp(name);
     let scene = write_scene(
         &dir,
-        "[physics]\ninertia = \"overdamped\"\n[run]\nt_end = 6.0\noutput_interval = 0.25\n\
-         [[cloud]]\ncount = 300\ncloud_radius = 25.0\nseed = 2\n",
+        &format!(
+            "[physics]\ninertia = \"overdamped\"\n[run]\nt_end = 6.0\noutput_interval = 0.25\n\
+             [[cloud]]\ncount = {INTERRUPTED_SPHERES}\ncloud_radius = 25.0\nseed = 2\n"
+        ),
     );
     let (whole, cut) = (dir.join("whole"), dir.join("cut"));
     assert!(
@@ -133,19 +144,37 @@ fn ctrl_c_leaves_a_run_that_resumes_to_the_same_trajectory() {
             .status
             .success()
     );
-
     let child = Command::new(env!("CARGO_BIN_EXE_sediment"))
         .args(["run", &scene, "--out", cut.to_str().unwrap()])
-        .stderr(Stdio::piped())
+        .stderr(stderr)
         .spawn()
         .unwrap();
-    // Wait for a few frames, then interrupt as a terminal's Ctrl-C would.
     let trajectory = cut.join("trajectory.csv");
     let deadline = Instant::now() + Duration::from_secs(120);
-    while std::fs::read_to_string(&trajectory).map_or(0, |t| t.lines().count()) < 1 + 3 * 300 {
+    while std::fs::read_to_string(&trajectory).map_or(0, |t| t.lines().count())
+        < 1 + frames * INTERRUPTED_SPHERES
+    {
         assert!(Instant::now() < deadline, "no frames appeared");
-        std::thread::sleep(Duration::from_millis(20));
+        std::thread::sleep(Duration::from_millis(10));
     }
+    (scene, whole, cut, child)
+}
+
+/// `--resume` of the run in `cut` finishes it with the whole run's frames,
+/// byte for byte.
+fn resume_equals_whole(scene: &str, cut: &Path, whole: &Path) {
+    let o = sediment(&["run", scene, "--out", cut.to_str().unwrap(), "--resume"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(
+        read(&cut.join("trajectory.csv")),
+        read(&whole.join("trajectory.csv"))
+    );
+}
+
+#[test]
+fn ctrl_c_leaves_a_run_that_resumes_to_the_same_trajectory() {
+    let (scene, whole, cut, child) = started_beside_a_whole_run("interrupt", Stdio::piped(), 3);
+    // A few frames are written: interrupt as a terminal's Ctrl-C would.
     let killed = Command::new("kill")
         .args(["-INT", &child.id().to_string()])
         .status()
@@ -160,9 +189,7 @@ fn ctrl_c_leaves_a_run_that_resumes_to_the_same_trajectory() {
     assert!(stderr.contains("--resume"), "{stderr}");
     assert_eq!(summary(&cut)["status"], "interrupted");
 
-    let o = sediment(&["run", &scene, "--out", cut.to_str().unwrap(), "--resume"]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    assert_eq!(read(&trajectory), read(&whole.join("trajectory.csv")));
+    resume_equals_whole(&scene, &cut, &whole);
 }
 
 #[test]
@@ -227,30 +254,8 @@ fn frames_also_as_extended_xyz_and_vtk() {
 
 #[test]
 fn kill_9_keeps_every_checkpointed_frame_and_resumes_exactly() {
-    let dir = temp("kill9");
-    let scene = write_scene(
-        &dir,
-        "[physics]\ninertia = \"overdamped\"\n[run]\nt_end = 6.0\noutput_interval = 0.25\n\
-         [[cloud]]\ncount = 300\ncloud_radius = 25.0\nseed = 2\n",
-    );
-    let (whole, cut) = (dir.join("whole"), dir.join("cut"));
-    assert!(
-        sediment(&["run", &scene, "--out", whole.to_str().unwrap()])
-            .status
-            .success()
-    );
-
-    let mut child = Command::new(env!("CARGO_BIN_EXE_sediment"))
-        .args(["run", &scene, "--out", cut.to_str().unwrap()])
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
+    let (scene, whole, cut, mut child) = started_beside_a_whole_run("kill9", Stdio::null(), 4);
     let trajectory = cut.join("trajectory.csv");
-    let deadline = Instant::now() + Duration::from_secs(120);
-    while std::fs::read_to_string(&trajectory).map_or(0, |t| t.lines().count()) < 1 + 4 * 300 {
-        assert!(Instant::now() < deadline, "no frames appeared");
-        std::thread::sleep(Duration::from_millis(10));
-    }
     child.kill().unwrap(); // SIGKILL: no handler runs, nothing is tidied up.
     let status = child.wait().unwrap();
     assert!(!status.success(), "the run ended before the kill");
@@ -263,15 +268,17 @@ fn kill_9_keeps_every_checkpointed_frame_and_resumes_exactly() {
     assert!(text.len() >= kept);
     let lines: Vec<&str> = text[..kept].lines().collect();
     assert_eq!(lines[0], "t,id,x,y,z,vx,vy,vz,wx,wy,wz");
-    assert_eq!((lines.len() - 1) % 300, 0, "whole frames only");
+    assert_eq!(
+        (lines.len() - 1) % INTERRUPTED_SPHERES,
+        0,
+        "whole frames only"
+    );
     for line in &lines[1..] {
         let fields: Vec<f64> = line.split(',').map(|v| v.parse().unwrap()).collect();
         assert_eq!(fields.len(), 11);
     }
 
-    let o = sediment(&["run", &scene, "--out", cut.to_str().unwrap(), "--resume"]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    assert_eq!(read(&trajectory), read(&whole.join("trajectory.csv")));
+    resume_equals_whole(&scene, &cut, &whole);
 }
 
 #[test]
