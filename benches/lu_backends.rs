@@ -43,7 +43,7 @@ fn main() {
         };
 
         let start = Instant::now();
-        let lu = DenseLu::factor(data.clone(), n);
+        let lu = DenseLu::factor(data.clone(), n).expect("the matrix is regular");
         let seconds = start.elapsed().as_secs_f64();
         let x = lu.solve(&b);
         println!(

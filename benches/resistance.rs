@@ -28,7 +28,7 @@ fn resistance(c: &mut Criterion) {
             let mut options = SolveOptions::from_scene(&scene);
             options.problem = Problem::Resistance;
             options.rotation = true;
-            options.method = method;
+            options.solver.method = method;
             let solution = solve(&scene, &options).expect("bench solve");
             eprintln!(
                 "resistance N={n} method={method:?}: iterations {} residual {:.2e}",

@@ -1,29 +1,83 @@
-//! The errors a command can end with; each prints as one paragraph.
+//! The errors the library's operations end with; each prints as one
+//! paragraph that says what went wrong and what to do about it.
 
-use crate::scene::SceneError;
+use crate::dynamics::model::Dynamics;
+use crate::scene::{Integrator, SceneError};
 use crate::solver::SolverError;
 use std::fmt;
 use std::path::PathBuf;
 
+/// Every way a solve, a run or a resume can fail.
 #[derive(Debug)]
 pub enum Error {
+    /// The scene file is malformed or asks for something impossible.
     Scene(SceneError),
+    /// A linear solver failed.
     Solver(SolverError),
     /// A file could not be read or written.
     Io {
+        /// The file or directory.
         path: PathBuf,
+        /// What the system said.
         source: std::io::Error,
     },
-    /// The request is valid but asks for something this build cannot do.
-    Unsupported(String),
+    /// An argument (a command-line flag, a Python keyword, a setting) is
+    /// outside its range.
+    InvalidArgument {
+        /// Its name as the caller wrote it (`--accuracy`, `tolerance`).
+        name: String,
+        /// What it must be.
+        expected: String,
+        /// What it was.
+        found: String,
+    },
+    /// The far-field tree has no matrix for dense LU to factor.
+    TreeWithLu,
+    /// The integrator asked for does not integrate the scene's model.
+    IntegratorMismatch {
+        /// The scene file.
+        scene: PathBuf,
+        /// The integrator asked for.
+        integrator: Integrator,
+        /// The model the scene needs.
+        dynamics: Dynamics,
+    },
+    /// A saved run cannot be resumed.
+    Resume {
+        /// The checkpoint or frame file.
+        path: PathBuf,
+        /// Why, and what to do.
+        why: String,
+    },
+    /// The output directory already holds a run.
+    RunExists {
+        /// The directory.
+        dir: PathBuf,
+    },
+    /// Another process holds the run directory's lock.
+    DirectoryInUse {
+        /// The directory.
+        dir: PathBuf,
+    },
+    /// The worker threads could not be started.
+    Threads {
+        /// The number asked for (`None`: all cores).
+        asked: Option<usize>,
+        /// What the thread pool said.
+        why: String,
+    },
     /// A time integration blew up at time `t`.
     Diverged {
+        /// The time of the last accepted state.
         t: f64,
+        /// What happened.
         why: String,
     },
     /// A run was stopped on request and can be resumed.
     Interrupted {
+        /// The time it reached.
         t: f64,
+        /// The command that continues it.
         resume: String,
     },
 }
@@ -34,7 +88,42 @@ impl fmt::Display for Error {
             Self::Scene(e) => write!(f, "{e}"),
             Self::Solver(e) => write!(f, "{e}"),
             Self::Io { path, source } => write!(f, "{}: {source}", path.display()),
-            Self::Unsupported(why) => write!(f, "{why}"),
+            Self::InvalidArgument {
+                name,
+                expected,
+                found,
+            } => write!(f, "{name} must be {expected}, found {found}"),
+            Self::TreeWithLu => write!(
+                f,
+                "far_field = \"tree\" has no matrix to factor: use method = \"gmres\" with it"
+            ),
+            Self::IntegratorMismatch {
+                scene,
+                integrator,
+                dynamics,
+            } => write!(
+                f,
+                "{}: integrator {integrator:?} does not integrate the {dynamics:?} model \
+                 (overdamped: dormand_prince or runge_kutta_gill; inertial: implicit_drag)",
+                scene.display()
+            ),
+            Self::Resume { path, why } => write!(f, "{}: {why}", path.display()),
+            Self::RunExists { dir } => write!(
+                f,
+                "{} already holds a run (trajectory.csv): continue it with --resume, replace it \
+                 with --force, or choose another --out",
+                dir.display()
+            ),
+            Self::DirectoryInUse { dir } => write!(
+                f,
+                "{} is in use by another sediment run (its lock file .sediment.lock is held): \
+                 wait for it to end, or choose another --out",
+                dir.display()
+            ),
+            Self::Threads { asked, why } => match asked {
+                Some(n) => write!(f, "cannot start {n} threads: {why}"),
+                None => write!(f, "cannot start the worker threads: {why}"),
+            },
             Self::Diverged { t, why } => write!(
                 f,
                 "the run stopped at t = {t}: {why}. Every frame before it is in the trajectory"
@@ -47,7 +136,16 @@ impl fmt::Display for Error {
     }
 }
 
-impl std::error::Error for Error {}
+impl std::error::Error for Error {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            Self::Scene(e) => Some(e),
+            Self::Solver(e) => Some(e),
+            Self::Io { source, .. } => Some(source),
+            _ => None,
+        }
+    }
+}
 
 impl From<SceneError> for Error {
     fn from(e: SceneError) -> Self {
@@ -58,5 +156,28 @@ impl From<SceneError> for Error {
 impl From<SolverError> for Error {
     fn from(e: SolverError) -> Self {
         Self::Solver(e)
+    }
+}
+
+impl Error {
+    /// An argument `name` outside its range: it must be `expected`.
+    pub fn invalid(
+        name: impl Into<String>,
+        expected: impl Into<String>,
+        found: impl fmt::Display,
+    ) -> Self {
+        Self::InvalidArgument {
+            name: name.into(),
+            expected: expected.into(),
+            found: found.to_string(),
+        }
+    }
+
+    /// A closure for `map_err` that names the file of an I/O error.
+    pub fn io(path: &std::path::Path) -> impl FnOnce(std::io::Error) -> Self + '_ {
+        move |source| Self::Io {
+            path: path.to_path_buf(),
+            source,
+        }
     }
 }

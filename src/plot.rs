@@ -2,11 +2,11 @@
 //! both as SVG and as PNG (plotters, DejaVu Sans from the `dejavu` crate, so
 //! no system font is needed).
 
-use crate::error::Error;
 use plotters::coord::Shift;
 use plotters::coord::ranged1d::{AsRangedCoord, ValueFormatter};
 use plotters::prelude::*;
 use plotters::style::{FontStyle, register_font};
+use sediment::error::Error;
 use std::path::{Path, PathBuf};
 use std::sync::Once;
 
@@ -29,9 +29,13 @@ pub fn register_fonts() {
     });
 }
 
-/// A failed drawing, as the commands report it.
-pub fn plot_error(e: Box<dyn std::error::Error>) -> Error {
-    Error::Unsupported(format!("drawing a plot failed: {e}"))
+/// A failed drawing of the plot at `path`, as the commands report it: an
+/// error writing that file.
+pub fn plot_error(path: &Path) -> impl FnOnce(Box<dyn std::error::Error>) -> Error + '_ {
+    move |e| Error::Io {
+        path: path.to_path_buf(),
+        source: std::io::Error::other(format!("drawing the plot failed: {e}")),
+    }
 }
 
 /// A circle of `radius` about `centre` as a closed polyline of 48 sides.
@@ -95,9 +99,9 @@ impl LinePlot {
         let png = stem.with_extension("png");
         let size = (860, 560);
         self.draw(SVGBackend::new(&svg, size).into_drawing_area())
-            .map_err(plot_error)?;
+            .map_err(plot_error(&svg))?;
         self.draw(BitMapBackend::new(&png, size).into_drawing_area())
-            .map_err(plot_error)?;
+            .map_err(plot_error(&png))?;
         Ok([svg, png])
     }
 

@@ -2,17 +2,18 @@
 //! problem `U = M F` (one product) and the resistance problem `M F = U`
 //! (a solve by GMRES or dense LU).
 
-use crate::dynamics::contacts::{ContactStats, add_contact_forces};
 use crate::error::Error;
-use crate::operator::far_field::{self, FarFieldReport, Operator};
+use crate::forces::{ContactStats, ExternalForces};
+use crate::operator::far_field::{FarFieldChoice, FarFieldReport, Operator};
 use crate::operator::{Blocks, DenseMobility, DirectMobility};
 use crate::precondition::ResistancePreconditioner;
-use crate::scene::{FarField, Method, Scene};
-use crate::solver::{self, GmresParams, LinearOperator, lu};
+use crate::scene::Scene;
+use crate::settings::{FarField, Method, SolverSettings};
+use crate::solver::{self, LinearOperator, lu};
 use std::time::Instant;
 
 /// Which linear problem to solve.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Problem {
     /// Velocities from the known forces (weights and contacts).
@@ -25,28 +26,22 @@ pub enum Problem {
 /// `[solver]` and `[physics]` keys, which command-line flags then override.
 #[derive(Clone, Debug, PartialEq)]
 pub struct SolveOptions {
+    /// Mobility (one product) or resistance (a solve).
     pub problem: Problem,
-    pub method: Method,
-    pub far_field: FarField,
-    /// Relative error the tree must meet.
-    pub accuracy: f64,
+    /// Whether torques and angular velocities are part of the problem.
     pub rotation: bool,
-    pub gmres: GmresParams,
+    /// Method, far field, accuracy and GMRES parameters.
+    pub solver: SolverSettings,
 }
 
 impl SolveOptions {
+    /// The mobility problem with the scene's `[solver]` settings and
+    /// `[physics] rotation`.
     pub fn from_scene(scene: &Scene) -> Self {
         Self {
             problem: Problem::Mobility,
-            method: scene.solver.method,
-            far_field: scene.solver.far_field,
-            accuracy: scene.solver.accuracy,
             rotation: scene.physics.rotation,
-            gmres: GmresParams {
-                tolerance: scene.solver.tolerance,
-                restart: scene.solver.restart,
-                max_iterations: scene.solver.max_iterations,
-            },
+            solver: scene.solver.clone(),
         }
     }
 }
@@ -87,30 +82,26 @@ pub struct Solution {
 pub fn solve(scene: &Scene, options: &SolveOptions) -> Result<Solution, Error> {
     let blocks = Blocks::from_rotation(options.rotation);
     let n = scene.len();
-    if options.far_field == FarField::Tree && options.method == Method::Lu {
-        return Err(Error::Unsupported(
-            "far_field = \"tree\" has no matrix to factor: use method = \"gmres\" with it".into(),
-        ));
+    let settings = &options.solver;
+    if settings.far_field == FarField::Tree && settings.method == Method::Lu {
+        return Err(Error::TreeWithLu);
     }
     let dim = blocks.dim(n);
     let mut stats = SolveStats::default();
     match options.problem {
         Problem::Mobility => {
             let mut loads = vec![0.0; dim];
-            loads[..3 * n].copy_from_slice(&scene.weights());
-            if scene.physics.contacts {
-                let ContactStats { pairs, max_overlap } = add_contact_forces(
-                    &scene.particles,
-                    scene.physics.stiffness,
-                    &mut loads[..3 * n],
-                );
-                (stats.contact_pairs, stats.max_overlap) = (pairs, max_overlap);
-            }
+            let (forces, ContactStats { pairs, max_overlap }) =
+                ExternalForces::of_scene(scene).at(&scene.particles);
+            loads[..3 * n].copy_from_slice(&forces);
+            (stats.contact_pairs, stats.max_overlap) = (pairs, max_overlap);
             let mut velocities = vec![0.0; dim];
             let start = Instant::now();
-            match options.method {
+            match settings.method {
                 Method::Gmres => {
-                    let (op, report) = operator(scene, options, blocks, &[&loads]);
+                    let (choice, op) =
+                        FarFieldChoice::choose(&scene.particles, blocks, settings, &[&loads]);
+                    let report = choice.report;
                     stats.far_field = Some(report);
                     stats.setup_seconds = start.elapsed().as_secs_f64();
                     let start = Instant::now();
@@ -146,18 +137,24 @@ pub fn solve(scene: &Scene, options: &SolveOptions) -> Result<Solution, Error> {
             let mut loads = vec![0.0; dim];
             let start = Instant::now();
             let residual_op;
-            match options.method {
+            match settings.method {
                 Method::Gmres => {
                     // GMRES multiplies arbitrary Krylov vectors, so the tree
                     // is checked on a pseudo-random load as well.
                     let arbitrary = pseudo_random(dim);
-                    let (op, report) = operator(scene, options, blocks, &[&velocities, &arbitrary]);
+                    let (choice, op) = FarFieldChoice::choose(
+                        &scene.particles,
+                        blocks,
+                        settings,
+                        &[&velocities, &arbitrary],
+                    );
+                    let report = choice.report;
                     // Inexact products bound the residual GMRES can certify:
                     // asking for less than the operator's own error would
                     // only iterate on its noise.
-                    let mut gmres = options.gmres.clone();
+                    let mut gmres = settings.gmres.clone();
                     if let Operator::Tree(_) = op {
-                        gmres.tolerance = gmres.tolerance.max(options.accuracy);
+                        gmres.tolerance = gmres.tolerance.max(settings.accuracy);
                     }
                     stats.far_field = Some(report);
                     let pre = ResistancePreconditioner::choose(&scene.particles, blocks);
@@ -175,7 +172,7 @@ pub fn solve(scene: &Scene, options: &SolveOptions) -> Result<Solution, Error> {
                     let dense = DenseMobility::assemble(&scene.particles, blocks);
                     stats.setup_seconds = start.elapsed().as_secs_f64();
                     let start = Instant::now();
-                    let factors = solver::DenseLu::factor(dense.into_column_major(), dim);
+                    let factors = solver::DenseLu::factor(dense.into_column_major(), dim)?;
                     loads = factors.solve(&velocities);
                     stats.solve_seconds = start.elapsed().as_secs_f64();
                     stats.far_field = Some(FarFieldReport::exact("dense matrix: exact pair sums"));
@@ -190,32 +187,6 @@ pub fn solve(scene: &Scene, options: &SolveOptions) -> Result<Solution, Error> {
                 stats,
             })
         }
-    }
-}
-
-/// The matrix-free operator the options ask for: exact pair sums, or the
-/// tree checked on every vector of `checks` against the asked accuracy.
-fn operator(
-    scene: &Scene,
-    options: &SolveOptions,
-    blocks: Blocks,
-    checks: &[&[f64]],
-) -> (Operator, FarFieldReport) {
-    let (tree, reason) = far_field::wants_tree(options.far_field, scene.len());
-    if tree {
-        let (tree, report) = far_field::tree_for_accuracy(
-            &scene.particles,
-            blocks,
-            options.accuracy,
-            checks,
-            reason,
-        );
-        (Operator::Tree(tree), report)
-    } else {
-        (
-            Operator::Direct(DirectMobility::new(&scene.particles, blocks)),
-            FarFieldReport::exact(reason),
-        )
     }
 }
 

@@ -235,20 +235,47 @@ fn frames_also_as_extended_xyz_and_vtk() {
     let xyz = read(&out.join("trajectory.xyz"));
     // 11 frames of a count line, a comment line and four sphere lines.
     assert_eq!(xyz.lines().count(), 11 * 6);
+    // OVITO tracks particles by the `id` column, which counts from 0 in
+    // the scene's order on every frame.
     assert!(
         xyz.lines()
             .nth(1)
             .unwrap()
-            .contains("Properties=species:S:1:pos:R:3:radius:R:1")
+            .contains("Properties=species:S:1:id:I:1:pos:R:3:radius:R:1")
     );
+    let ids: Vec<&str> = xyz
+        .lines()
+        .skip(2)
+        .take(4)
+        .map(|l| l.split(' ').nth(1).unwrap())
+        .collect();
+    assert_eq!(ids, ["0", "1", "2", "3"]);
     let vtk = read(&out.join("vtk/frame_000010.vtk"));
     for field in [
         "POINTS 4 double",
+        "SCALARS id int",
         "SCALARS radius",
         "VECTORS velocity",
         "VECTORS angular_velocity",
     ] {
         assert!(vtk.contains(field), "{field}");
+    }
+    // The series index lists every frame with its physical time, so
+    // ParaView plays the run with the run's clock (the square's frames are
+    // two time units apart).
+    let series: serde_json::Value =
+        serde_json::from_str(&read(&out.join("vtk/frames.vtk.series"))).unwrap();
+    assert_eq!(series["file-series-version"], "1.0");
+    let files = series["files"].as_array().unwrap();
+    assert_eq!(files.len(), 11);
+    for (k, file) in files.iter().enumerate() {
+        assert_eq!(file["name"], format!("frame_{k:06}.vtk"));
+        assert_eq!(file["time"].as_f64().unwrap(), 2.0 * k as f64);
+        assert!(
+            out.join("vtk")
+                .join(file["name"].as_str().unwrap())
+                .exists()
+        );
     }
 }
 

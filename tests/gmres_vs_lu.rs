@@ -15,7 +15,8 @@ fn gmres_equals_lu_on_a_500_sphere_polydisperse_cloud_with_rotation() {
 
     let dense = DenseMobility::assemble(&p, blocks);
     let dim = dense.dim();
-    let lu = DenseLu::factor(dense.into_column_major(), dim);
+    let lu =
+        DenseLu::factor(dense.into_column_major(), dim).expect("the mobility is positive definite");
     let f_lu = lu.solve(&u);
 
     let op = DirectMobility::new(&p, blocks);

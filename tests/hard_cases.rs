@@ -6,7 +6,6 @@
 
 mod common;
 
-use sediment::benchmark::hard_cases::{self, resistance_cases};
 use sediment::dynamics::model::Model;
 use sediment::dynamics::simulation::{RunOptions, Simulation};
 use sediment::operator::far_field::tree_for_accuracy;
@@ -14,6 +13,7 @@ use sediment::operator::{Blocks, DirectMobility};
 use sediment::problem::{Problem, SolveOptions, solve};
 use sediment::scene::{Method, Scene};
 use sediment::solver::{self, LinearOperator};
+use sediment::validation::hard_cases::{self, resistance_cases};
 use std::path::Path;
 
 fn scene(text: &str) -> Scene {
@@ -31,7 +31,7 @@ fn gmres_converges_and_agrees_with_lu_on_every_hard_case() {
         let mut options = SolveOptions::from_scene(&s);
         options.problem = Problem::Resistance;
         let gmres = solve(&s, &options).unwrap_or_else(|e| panic!("{}: {e}", case.name));
-        options.method = Method::Lu;
+        options.solver.method = Method::Lu;
         let lu = solve(&s, &options).unwrap_or_else(|e| panic!("{}: {e}", case.name));
         assert!(gmres.loads.iter().all(|f| f.is_finite()), "{}", case.name);
         // Well below the ~100 at which the issue asks for a stronger

@@ -33,7 +33,7 @@ fn defaults_are_the_documented_ones() {
         (
             s.solver.method,
             s.solver.far_field,
-            s.solver.tolerance,
+            s.solver.gmres.tolerance,
             s.solver.accuracy
         ),
         (Method::Gmres, FarField::Auto, 1e-10, 1e-3)

@@ -218,7 +218,7 @@ fn runs_with_the_tree_take_the_steps_of_runs_with_exact_sums() {
     .unwrap();
     let steps = |far_field| {
         let mut options = RunOptions::from_scene(&scene);
-        options.far_field = far_field;
+        options.solver.far_field = far_field;
         let sim = Simulation::new(&scene, Model::choose(&scene), options).unwrap();
         let mut progress = sim.start();
         sim.advance(&mut progress, |_, _| Ok(()), || false).unwrap();

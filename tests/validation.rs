@@ -2,7 +2,7 @@
 //! two-sphere speeds against RPY, the 3.7° tilt, and the rotation periods of
 //! the vertical square and the cube with their fitted exponents.
 
-use sediment::twin_multipole::{Coefficients, TERMS};
+use sediment::validation::twin_multipole::{Coefficients, TERMS};
 use sediment::validation::{lattice_scene, orbit_period, pair, power_fit, stimson_jeffery_speed};
 
 #[test]

@@ -3,11 +3,11 @@
 //! up, and GMRES over its tolerance against dense LU.
 
 use super::{HeapProbe, cloud, relative_error, rigid_motion_problem, timed};
-use crate::operator::far_field::tree_for_accuracy;
-use crate::operator::{Blocks, DirectMobility, TreeMobility, TreeParams};
-use crate::problem::solve;
-use crate::scene::{FarField, Method};
-use crate::solver::LinearOperator;
+use sediment::operator::far_field::tree_for_accuracy;
+use sediment::operator::{Blocks, DirectMobility, TreeMobility, TreeParams};
+use sediment::problem::solve;
+use sediment::scene::{FarField, Method};
+use sediment::solver::LinearOperator;
 
 /// Volume fraction of the far-field clouds (a dilute cloud, where the far
 /// field is most of the work).
@@ -36,7 +36,6 @@ fn product(op: &impl LinearOperator, v: &[f64]) -> (Vec<f64>, f64) {
 /// One point of the tree's error–time plane.
 #[derive(Clone, Debug)]
 pub struct TreePoint {
-    pub n: usize,
     pub order: u8,
     pub theta: f64,
     pub build_seconds: f64,
@@ -63,7 +62,6 @@ pub fn tree_pareto(n: usize, orders: &[u8], thetas: &[f64]) -> Vec<TreePoint> {
                 timed(|| TreeMobility::new(&p, Blocks::Translation, params));
             let (u, product_seconds) = product(&tree, &v);
             points.push(TreePoint {
-                n,
                 order,
                 theta,
                 build_seconds,
@@ -127,7 +125,6 @@ pub fn tree_scaling(n: usize, accuracy: f64, direct: bool) -> TreeScale {
 /// One GMRES tolerance on the resistance problem.
 #[derive(Clone, Debug)]
 pub struct TolerancePoint {
-    pub n: usize,
     pub tolerance: f64,
     pub iterations: usize,
     pub seconds: f64,
@@ -141,15 +138,14 @@ pub fn gmres_tolerance(n: usize, fraction: f64, tolerances: &[f64]) -> Vec<Toler
     let Ok(reference) = solve(&scene, &options) else {
         return Vec::new();
     };
-    options.method = Method::Gmres;
+    options.solver.method = Method::Gmres;
     tolerances
         .iter()
         .filter_map(|&tolerance| {
-            options.gmres.tolerance = tolerance;
+            options.solver.gmres.tolerance = tolerance;
             let (solution, seconds) = timed(|| solve(&scene, &options));
             let solution = solution.ok()?;
             Some(TolerancePoint {
-                n,
                 tolerance,
                 iterations: solution.stats.iterations,
                 seconds,
@@ -178,12 +174,12 @@ pub fn tree_resistance(n: usize, fraction: f64, accuracies: &[f64]) -> (f64, Vec
     let Ok(reference) = reference else {
         return (f64::NAN, Vec::new());
     };
-    options.method = Method::Gmres;
-    options.far_field = FarField::Tree;
+    options.solver.method = Method::Gmres;
+    options.solver.far_field = FarField::Tree;
     let points = accuracies
         .iter()
         .filter_map(|&accuracy| {
-            options.accuracy = accuracy;
+            options.solver.accuracy = accuracy;
             let (solution, seconds) = timed(|| solve(&scene, &options));
             let solution = solution.ok()?;
             Some(TreeSolvePoint {

@@ -1,16 +1,16 @@
-//! The hard cases ([`super::hard_cases`]) as report rows: GMRES against LU
+//! The hard cases ([`sediment::validation::hard_cases`]) as report rows: GMRES against LU
 //! on each resistance case, the tight cluster in a sparse cloud with the
 //! tree, and the inertial pair over Stokes numbers.
 
-use super::hard_cases::{inertial_pair, resistance_cases};
 use super::{relative_error, rigid_motion, timed};
-use crate::dynamics::model::Model;
-use crate::dynamics::simulation::{RunOptions, Simulation};
-use crate::operator::Blocks;
-use crate::operator::far_field::{sampled_error, tree_for_accuracy};
-use crate::problem::{Problem, SolveOptions, solve};
-use crate::scene::{Method, Scene};
-use crate::solver::LinearOperator;
+use sediment::dynamics::model::Model;
+use sediment::dynamics::simulation::{RunOptions, Simulation};
+use sediment::operator::Blocks;
+use sediment::operator::far_field::{sampled_error, tree_for_accuracy};
+use sediment::problem::{Problem, SolveOptions, solve};
+use sediment::scene::{Method, Scene};
+use sediment::solver::LinearOperator;
+use sediment::validation::hard_cases::{inertial_pair, resistance_cases};
 use std::path::Path;
 
 fn scene(text: &str) -> Scene {
@@ -38,7 +38,7 @@ pub fn resistance_rows() -> Vec<ResistanceCase> {
             let mut options = SolveOptions::from_scene(&s);
             options.problem = Problem::Resistance;
             let (gmres, gmres_seconds) = timed(|| solve(&s, &options));
-            options.method = Method::Lu;
+            options.solver.method = Method::Lu;
             let (lu, lu_seconds) = timed(|| solve(&s, &options));
             let (gmres, lu) = (gmres.ok()?, lu.ok()?);
             Some(ResistanceCase {

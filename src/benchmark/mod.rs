@@ -6,16 +6,15 @@
 
 pub mod accuracy;
 pub mod hard;
-pub mod hard_cases;
 pub mod python;
 pub mod report;
 pub mod resistance;
 pub mod scaling;
 
-pub use crate::memory::HeapProbe;
-use crate::memory::meminfo_bytes;
-use crate::problem::{Problem, SolveOptions};
-use crate::scene::{FarField, Method, Scene};
+pub use crate::heap::HeapProbe;
+use sediment::memory::meminfo_bytes;
+use sediment::problem::{Problem, SolveOptions};
+use sediment::scene::{FarField, Method, Scene};
 use std::path::Path;
 use std::time::Instant;
 
@@ -99,8 +98,8 @@ pub fn rigid_motion_problem(n: usize, fraction: f64, rotation: bool) -> (Scene, 
     let mut options = SolveOptions::from_scene(&scene);
     options.problem = Problem::Resistance;
     options.rotation = rotation;
-    options.far_field = FarField::Exact;
-    options.method = Method::Lu;
+    options.solver.far_field = FarField::Exact;
+    options.solver.method = Method::Lu;
     (scene, options)
 }
 

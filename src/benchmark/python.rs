@@ -6,9 +6,9 @@
 
 use super::accuracy::{TREE_FRACTION, settling_loads};
 use super::{cloud, relative_error, timed};
-use crate::operator::{Blocks, DirectMobility};
-use crate::solver::LinearOperator;
-use crate::solver::lu::DenseLu;
+use sediment::operator::{Blocks, DirectMobility};
+use sediment::solver::LinearOperator;
+use sediment::solver::lu::DenseLu;
 use std::io::Write;
 use std::path::Path;
 use std::process::{Command, Stdio};
@@ -66,7 +66,7 @@ fn faer_lu_seconds(n: usize) -> f64 {
     for k in 0..n {
         data[k * n + k] += n as f64;
     }
-    timed(|| DenseLu::factor(data, n)).1
+    timed(|| DenseLu::factor(data, n).expect("the test matrix is regular")).1
 }
 
 fn write_rows(path: &Path, values: &[f64]) -> Result<(), String> {

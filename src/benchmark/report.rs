@@ -11,11 +11,11 @@ use super::resistance::{
 };
 use super::scaling::{RUN_FRACTION, run_cloud};
 use super::{Machine, python};
-use crate::error::Error;
-use crate::operator::Blocks;
 use crate::plot::{LinePlot, Series};
-use crate::validation::power_fit;
 use plotters::prelude::SeriesLabelPosition;
+use sediment::error::Error;
+use sediment::operator::Blocks;
+use sediment::validation::power_fit;
 use std::fmt::Write as _;
 use std::path::Path;
 use std::time::Instant;

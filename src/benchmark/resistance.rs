@@ -4,10 +4,10 @@
 //! difference from LU's.
 
 use super::{HeapProbe, relative_error, rigid_motion_problem, timed};
-use crate::operator::{Blocks, DenseMobility};
-use crate::problem::solve;
-use crate::scene::{FarField, Method};
-use crate::solver::lu::DenseLu;
+use sediment::operator::{Blocks, DenseMobility};
+use sediment::problem::solve;
+use sediment::scene::{FarField, Method};
+use sediment::solver::lu::DenseLu;
 
 /// The solver paths compared.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -32,7 +32,6 @@ impl Path {
 pub struct SolveRow {
     pub n: usize,
     pub blocks: Blocks,
-    pub fraction: f64,
     pub path: Path,
     pub seconds: f64,
     /// Of which set-up: dense assembly, or the operator (with the tree's
@@ -61,18 +60,18 @@ pub fn compare(n: usize, fraction: f64, rotation: bool, paths: &[Path]) -> Vec<S
     let mut rows = Vec::new();
     for &path in paths {
         let mut options = base.clone();
-        options.gmres.tolerance = GMRES_TOLERANCE;
-        options.method = if path == Path::Lu {
+        options.solver.gmres.tolerance = GMRES_TOLERANCE;
+        options.solver.method = if path == Path::Lu {
             Method::Lu
         } else {
             Method::Gmres
         };
-        options.far_field = if path == Path::GmresTree {
+        options.solver.far_field = if path == Path::GmresTree {
             FarField::Tree
         } else {
             FarField::Exact
         };
-        options.accuracy = 1e-3;
+        options.solver.accuracy = 1e-3;
         let probe = HeapProbe::start();
         let (solution, seconds) = timed(|| solve(&scene, &options));
         let peak_mib = probe.peak_mib();
@@ -86,7 +85,6 @@ pub fn compare(n: usize, fraction: f64, rotation: bool, paths: &[Path]) -> Vec<S
         rows.push(SolveRow {
             n,
             blocks,
-            fraction,
             path,
             seconds,
             setup_seconds: solution.stats.setup_seconds,
@@ -112,7 +110,7 @@ pub fn warm_up() {
         for k in 0..n {
             data[k * n + k] = 1.0;
         }
-        DenseLu::factor(data, n);
+        DenseLu::factor(data, n).expect("the identity is regular");
     }
 }
 
@@ -174,7 +172,6 @@ mod tests {
         SolveRow {
             n,
             blocks: Blocks::Translation,
-            fraction: 0.1,
             path,
             seconds,
             setup_seconds: 0.0,

@@ -2,7 +2,7 @@
 //! of this binary (so that its peak memory is its own), read back from its
 //! summary.json.
 
-use crate::error::Error;
+use sediment::error::Error;
 use std::path::Path;
 use std::process::Command;
 
@@ -61,16 +61,20 @@ pub fn run_cloud(n: usize, span: f64, threads: usize, work: &Path) -> Result<Run
         .status()
         .map_err(io(&exe))?;
     if !status.success() {
-        return Err(Error::Unsupported(format!(
-            "`sediment run {}` failed ({status}); its output is in {}",
-            scene.display(),
-            out.display()
-        )));
+        return Err(Error::Io {
+            path: out.clone(),
+            source: std::io::Error::other(format!(
+                "`sediment run {}` failed ({status}); its output is in this directory",
+                scene.display()
+            )),
+        });
     }
     let path = out.join("summary.json");
     let text = std::fs::read_to_string(&path).map_err(io(&path))?;
-    let summary: serde_json::Value = serde_json::from_str(&text)
-        .map_err(|e| Error::Unsupported(format!("{}: {e}", path.display())))?;
+    let summary: serde_json::Value = serde_json::from_str(&text).map_err(|e| Error::Io {
+        path: path.clone(),
+        source: std::io::Error::other(e),
+    })?;
     let number = |key: &str| summary[key].as_f64().unwrap_or(f64::NAN);
     Ok(RunPoint {
         n,

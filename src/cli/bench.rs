@@ -4,8 +4,8 @@
 use super::with_threads;
 use crate::benchmark::Machine;
 use crate::benchmark::report::{Sets, write};
-use crate::error::Error;
 use clap::Args;
+use sediment::error::Error;
 use std::path::PathBuf;
 
 #[derive(Args)]

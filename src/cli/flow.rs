@@ -9,14 +9,19 @@
 //! rotation adds no disturbance at this order.
 
 use super::with_threads;
-use crate::error::Error;
 use crate::plot::{arrow_head, circle, register_fonts};
-use crate::problem::{SolveOptions, solve};
-use crate::scene::Scene;
 use clap::{Args, ValueEnum};
 use plotters::prelude::*;
+use sediment::error::Error;
+use sediment::kernel;
+use sediment::problem::{SolveOptions, solve};
+use sediment::scene::Scene;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
+
+/// The most arrows along a side: 10⁶ sampled points at most, each a sum
+/// over every sphere, and more than a plot can show.
+const MAX_GRID: usize = 1000;
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
 pub enum Frame {
@@ -59,18 +64,27 @@ pub struct FlowArgs {
 pub fn run(args: FlowArgs) -> Result<(), Error> {
     let mut scene = Scene::load(&args.scene)?;
     if !(args.at.is_finite() && args.at >= 0.0) {
-        return Err(Error::Unsupported(format!(
-            "--at must be a finite time ≥ 0, found {}",
-            args.at
-        )));
+        return Err(Error::invalid("--at", "a finite time ≥ 0", args.at));
     }
     if args.at > 0.0 {
         let (moved, _) = with_threads(args.threads, || advance_to(&scene, args.at))?;
         scene.particles = moved?;
     }
-    if args.grid < 2 || !args.y.is_finite() || !args.margin.is_finite() || args.margin < 0.0 {
-        return Err(Error::Unsupported(
-            "--grid must be at least 2, --y finite and --margin ≥ 0".into(),
+    if !(2..=MAX_GRID).contains(&args.grid) {
+        return Err(Error::invalid(
+            "--grid",
+            format!("a whole number from 2 to {MAX_GRID}"),
+            args.grid,
+        ));
+    }
+    if !args.y.is_finite() {
+        return Err(Error::invalid("--y", "a finite number", args.y));
+    }
+    if !(args.margin.is_finite() && args.margin >= 0.0) {
+        return Err(Error::invalid(
+            "--margin",
+            "a finite number ≥ 0",
+            args.margin,
         ));
     }
     let mut options = SolveOptions::from_scene(&scene);
@@ -110,10 +124,7 @@ pub fn run(args: FlowArgs) -> Result<(), Error> {
         for ([x, z], u) in &samples {
             let _ = writeln!(text, "{x:?},{z:?},{:?},{:?},{:?}", u[0], u[1], u[2]);
         }
-        std::fs::write(path, text).map_err(|source| Error::Io {
-            path: path.clone(),
-            source,
-        })?;
+        std::fs::write(path, text).map_err(Error::io(path))?;
     }
     let title = format!(
         "Fluid velocity on y = {} at t = {} ({} frame): {}",
@@ -143,14 +154,14 @@ pub fn run(args: FlowArgs) -> Result<(), Error> {
 }
 
 /// The spheres after an overdamped run of `scene` to time `t`.
-fn advance_to(scene: &Scene, t: f64) -> Result<crate::Particles, Error> {
+fn advance_to(scene: &Scene, t: f64) -> Result<sediment::Particles, Error> {
     let mut scene = scene.clone();
-    scene.physics.inertia = crate::scene::Inertia::Overdamped;
+    scene.physics.inertia = sediment::scene::Inertia::Overdamped;
     (scene.run.t_end, scene.run.output_interval) = (t, t);
-    let last = crate::validation::trajectories(&scene)?
+    let last = sediment::validation::trajectories(&scene)?
         .pop()
         .expect("a run has a frame at t = 0");
-    Ok(crate::Particles::from_spheres(
+    Ok(sediment::Particles::from_spheres(
         last.iter()
             .zip(&scene.particles.radius)
             .map(|((_, c), &a)| (*c, a)),
@@ -163,15 +174,15 @@ fn range(v: &[f64], pad: f64) -> (f64, f64) {
     (lo - pad, hi + pad)
 }
 
-/// The fluid velocity at `x` (module documentation).
+/// The fluid velocity at `x` (module documentation): the kernel's field
+/// of every sphere's force, or the sphere's own velocity inside it.
 fn velocity(scene: &Scene, loads: &[f64], velocities: &[f64], x: [f64; 3]) -> [f64; 3] {
     let p = &scene.particles;
     let mut u = [0.0; 3];
     for j in 0..p.len() {
-        let r = [x[0] - p.x[j], x[1] - p.y[j], x[2] - p.z[j]];
-        let r2 = r[0] * r[0] + r[1] * r[1] + r[2] * r[2];
+        let d = [x[0] - p.x[j], x[1] - p.y[j], x[2] - p.z[j]];
         let a = p.radius[j];
-        if r2 <= a * a {
+        if d[0] * d[0] + d[1] * d[1] + d[2] * d[2] <= a * a {
             return [
                 velocities[3 * j],
                 velocities[3 * j + 1],
@@ -179,13 +190,9 @@ fn velocity(scene: &Scene, loads: &[f64], velocities: &[f64], x: [f64; 3]) -> [f
             ];
         }
         let f = [loads[3 * j], loads[3 * j + 1], loads[3 * j + 2]];
-        let inv2 = 1.0 / r2;
-        let inv = inv2.sqrt();
-        let inv3 = inv * inv2;
-        let rf = r[0] * f[0] + r[1] * f[1] + r[2] * f[2];
+        let field = kernel::field_velocity(d, a, f);
         for k in 0..3 {
-            u[k] += 0.75 * (f[k] * inv + r[k] * rf * inv3)
-                + 0.25 * a * a * (f[k] * inv3 - 3.0 * r[k] * rf * inv3 * inv2);
+            u[k] += field[k];
         }
     }
     u

@@ -1,4 +1,5 @@
-//! The command line (INTERFACE.md): argument parsing and the commands.
+//! The command line (docs/SCENES.md, "Command line"): argument parsing and
+//! the commands, each a thin layer over the library.
 
 mod bench;
 mod flow;
@@ -6,8 +7,10 @@ mod run;
 mod solve;
 mod validate;
 
-use crate::error::Error;
+use clap::builder::{PossibleValuesParser, TypedValueParser};
 use clap::{Parser, Subcommand};
+use sediment::error::Error;
+use serde::de::{DeserializeOwned, IntoDeserializer, value::StrDeserializer};
 
 #[derive(Parser)]
 #[command(
@@ -50,22 +53,37 @@ pub fn run(cli: Cli) -> Result<(), Error> {
     }
 }
 
-/// Runs `f` in a rayon pool of `threads` workers (all cores when `None`),
-/// returning its result and the pool's size.
+/// Prints `e` as the one paragraph a failed command ends with. A stderr
+/// that cannot be written to (closed, or a full disk) loses the message
+/// but never panics: the exit status still tells.
+pub fn report_error(e: &Error) {
+    use std::io::Write;
+    let _ = writeln!(std::io::stderr(), "error: {e}");
+}
+
+/// Runs `f` in a pool of `--threads` workers (all cores when `None`).
 pub fn with_threads<T: Send>(
     threads: Option<usize>,
     f: impl FnOnce() -> T + Send,
 ) -> Result<(T, usize), Error> {
-    let mut builder = rayon::ThreadPoolBuilder::new();
-    if let Some(n) = threads {
-        if n == 0 {
-            return Err(Error::Unsupported("--threads must be at least 1".into()));
-        }
-        builder = builder.num_threads(n);
-    }
-    let pool = builder
-        .build()
-        .map_err(|e| Error::Unsupported(format!("cannot start {threads:?} threads: {e}")))?;
-    let size = pool.current_num_threads();
-    Ok((pool.install(f), size))
+    sediment::threads::with_threads("--threads", threads, f)
 }
+
+/// A clap parser for a library enum: the possible values (`names`, with
+/// hyphens where the scene format has underscores) are listed in `--help`,
+/// and a value is read by the enum's own serde names, so the command line
+/// and the scene format never disagree.
+fn choice<T: DeserializeOwned + Clone + Send + Sync + 'static>(
+    names: &'static [&'static str],
+) -> impl TypedValueParser<Value = T> {
+    PossibleValuesParser::new(names).map(|name: String| {
+        let snake = name.replace('-', "_");
+        let de: StrDeserializer<'_, serde::de::value::Error> = snake.as_str().into_deserializer();
+        T::deserialize(de).expect("every listed name deserialises")
+    })
+}
+
+/// The names of `[solver] method`.
+const METHODS: &[&str] = &["gmres", "lu"];
+/// The names of `[solver] far_field`.
+const FAR_FIELDS: &[&str] = &["exact", "tree", "auto"];

@@ -1,11 +1,12 @@
 //! `sediment solve SCENE`: one instant (INTERFACE.md).
 
-use super::with_threads;
-use crate::error::Error;
-use crate::output::{csv, summary::SolveSummary};
-use crate::problem::{self, Problem, SolveOptions};
-use crate::scene::{FarField, Method, Scene};
+use super::{FAR_FIELDS, METHODS, choice, with_threads};
 use clap::Args;
+use sediment::error::Error;
+use sediment::output::{csv, summary::SolveSummary};
+use sediment::problem::{self, Problem, SolveOptions};
+use sediment::runner::in_unit_interval;
+use sediment::scene::{FarField, Method, Scene};
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
@@ -14,13 +15,13 @@ pub struct SolveArgs {
     /// Scene file (TOML, INTERFACE.md).
     scene: PathBuf,
     /// mobility: velocities from forces; resistance: forces from velocities.
-    #[arg(long, value_enum, default_value_t = Problem::Mobility)]
+    #[arg(long, value_parser = choice::<Problem>(&["mobility", "resistance"]), default_value = "mobility")]
     problem: Problem,
     /// Overrides [solver] method.
-    #[arg(long, value_enum)]
+    #[arg(long, value_parser = choice::<Method>(METHODS))]
     method: Option<Method>,
     /// Overrides [solver] far_field.
-    #[arg(long, value_enum)]
+    #[arg(long, value_parser = choice::<FarField>(FAR_FIELDS))]
     far_field: Option<FarField>,
     /// Overrides [solver] accuracy (relative error of the far-field tree).
     #[arg(long)]
@@ -48,34 +49,25 @@ pub struct SolveArgs {
     summary: Option<PathBuf>,
 }
 
-fn in_unit_interval(flag: &str, v: f64) -> Result<f64, Error> {
-    if v > 0.0 && v < 1.0 {
-        Ok(v)
-    } else {
-        Err(Error::Unsupported(format!(
-            "{flag} must be strictly between 0 and 1, found {v}"
-        )))
-    }
-}
-
 pub fn run(args: SolveArgs) -> Result<(), Error> {
     let scene = Scene::load(&args.scene)?;
     let mut options = SolveOptions::from_scene(&scene);
     options.problem = args.problem;
+    let settings = &mut options.solver;
     if let Some(m) = args.method {
-        options.method = m;
+        settings.method = m;
     }
     if let Some(f) = args.far_field {
-        options.far_field = f;
+        settings.far_field = f;
     }
     if let Some(a) = args.accuracy {
-        options.accuracy = in_unit_interval("--accuracy", a)?;
+        settings.accuracy = in_unit_interval("--accuracy", a)?;
     }
     if let Some(t) = args.tolerance {
-        options.gmres.tolerance = in_unit_interval("--tolerance", t)?;
+        settings.gmres.tolerance = in_unit_interval("--tolerance", t)?;
     }
     if let Some(m) = args.max_iterations {
-        options.gmres.max_iterations = m;
+        settings.gmres.max_iterations = m;
     }
     options.rotation = (options.rotation || args.rotation) && !args.no_rotation;
     if options.problem == Problem::Resistance
@@ -100,17 +92,13 @@ pub fn run(args: SolveArgs) -> Result<(), Error> {
     csv::write_solution(&mut table, &scene, &solution).expect("writing to memory cannot fail");
     match &args.output {
         Some(path) => write_file(path, &table)?,
-        None => std::io::stdout().write_all(&table).map_err(|e| Error::Io {
-            path: "<stdout>".into(),
-            source: e,
-        })?,
+        None => std::io::stdout()
+            .write_all(&table)
+            .map_err(Error::io(Path::new("<stdout>")))?,
     }
     Ok(())
 }
 
 fn write_file(path: &Path, bytes: &[u8]) -> Result<(), Error> {
-    std::fs::write(path, bytes).map_err(|e| Error::Io {
-        path: path.to_path_buf(),
-        source: e,
-    })
+    std::fs::write(path, bytes).map_err(Error::io(path))
 }

@@ -2,17 +2,17 @@
 //! results regenerated (docs/VALIDATION.md): CSV tables and SVG plots.
 
 use super::with_threads;
-use crate::error::Error;
 use crate::plot::{arrow_head, circle, plot_error, register_fonts};
-use crate::problem::{SolveOptions, solve};
-use crate::scene::Scene;
-use crate::twin_multipole::{Coefficients, TERMS};
-use crate::validation::{
+use clap::Args;
+use plotters::prelude::*;
+use sediment::error::Error;
+use sediment::problem::{SolveOptions, solve};
+use sediment::scene::Scene;
+use sediment::validation::twin_multipole::{Coefficients, TERMS};
+use sediment::validation::{
     Pair, Positions, fit_profile, height_profile, in_centroid_frame, lattice_fall_speed,
     lattice_scene, orbit_period, pair, power_fit, stimson_jeffery_speed, trajectories,
 };
-use clap::Args;
-use plotters::prelude::*;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
@@ -36,7 +36,7 @@ const SPACINGS: [f64; 4] = [3.0, 4.0, 5.0, 6.0];
 /// Number densities of fig. 42, relative to the spacing-5 lattice.
 const DENSITIES: [f64; 5] = [0.125, 0.5, 1.0, 4.0, 8.0];
 /// Nearest distance of the broadside exact values: the series' terms fall as
-/// (2/l)^k, 0.889¹⁵⁰ ≈ 2·10⁻⁸ at 2.25 (see [`crate::twin_multipole`]).
+/// (2/l)^k, 0.889¹⁵⁰ ≈ 2·10⁻⁸ at 2.25 (see [`sediment::validation::twin_multipole`]).
 const EXACT_BROADSIDE_FROM: f64 = 2.25;
 /// Snapshot times of the vertical square (thesis figs. 19–21): the start, the
 /// upper pair passing the lower one, the square re-formed with its pairs
@@ -99,7 +99,8 @@ fn validate(out: &Path) -> Result<(), Error> {
         );
     }
     write(&out.join("pairs.csv"), &csv)?;
-    plot_pairs(&pairs, &broadside, &out.join("pairs.svg")).map_err(plot_error)?;
+    let path = out.join("pairs.svg");
+    plot_pairs(&pairs, &broadside, &path).map_err(plot_error(&path))?;
 
     // Rotation periods.
     let mut square = Vec::new();
@@ -119,7 +120,8 @@ fn validate(out: &Path) -> Result<(), Error> {
         }
     }
     write(&out.join("periods.csv"), &csv)?;
-    plot_periods(&square, &cube, &out.join("periods.svg")).map_err(plot_error)?;
+    let path = out.join("periods.svg");
+    plot_periods(&square, &cube, &path).map_err(plot_error(&path))?;
 
     // Trajectories in the centroid frame of the vertical square (figs. 22,
     // 24), the displaced square (fig. 23) and three on a vertical line
@@ -157,14 +159,11 @@ fn validate(out: &Path) -> Result<(), Error> {
         } else {
             frames
         };
-        plot_paths(&frames, caption, &out.join(format!("{name}.svg"))).map_err(plot_error)?;
+        let path = out.join(format!("{name}.svg"));
+        plot_paths(&frames, caption, &path).map_err(plot_error(&path))?;
         if name == "square_vertical_centroid" {
-            plot_snapshots(
-                &frames,
-                &SNAPSHOT_TIMES,
-                &out.join("square_vertical_snapshots.svg"),
-            )
-            .map_err(plot_error)?;
+            let path = out.join("square_vertical_snapshots.svg");
+            plot_snapshots(&frames, &SNAPSHOT_TIMES, &path).map_err(plot_error(&path))?;
         }
     }
 
@@ -186,13 +185,8 @@ fn validate(out: &Path) -> Result<(), Error> {
         let mut options = SolveOptions::from_scene(&scene);
         options.rotation = true;
         let solution = solve(&scene, &options)?;
-        plot_top_view(
-            &scene,
-            &solution.velocities,
-            caption,
-            &out.join(format!("{name}.svg")),
-        )
-        .map_err(plot_error)?;
+        let path = out.join(format!("{name}.svg"));
+        plot_top_view(&scene, &solution.velocities, caption, &path).map_err(plot_error(&path))?;
     }
 
     // Mean fall speed at t = 5 against number density (fig. 42).
@@ -204,7 +198,8 @@ fn validate(out: &Path) -> Result<(), Error> {
         speeds.push((density, v));
     }
     write(&out.join("fall_speed_density.csv"), &csv)?;
-    plot_speeds(&speeds, &out.join("fall_speed_density.svg")).map_err(plot_error)?;
+    let path = out.join("fall_speed_density.svg");
+    plot_speeds(&speeds, &path).map_err(plot_error(&path))?;
 
     // Planar clouds: height profiles and the thesis's fit (figs. 25–30).
     let mut csv = String::from("cloud,t,height,spheres,fit\n");
@@ -243,7 +238,8 @@ fn validate(out: &Path) -> Result<(), Error> {
     }
     write(&out.join("planar_profiles.csv"), &csv)?;
     write(&out.join("planar_fits.csv"), &fits)?;
-    plot_profiles(&curves, &out.join("planar_profiles.svg")).map_err(plot_error)?;
+    let path = out.join("planar_profiles.svg");
+    plot_profiles(&curves, &path).map_err(plot_error(&path))?;
 
     let tilt = pairs
         .iter()

@@ -10,13 +10,13 @@
 
 use super::system::{System, WorkStats};
 use crate::error::Error;
-use crate::operator::{Blocks, DenseMobility, Operator};
+use crate::operator::{Blocks, DenseMobility, Operator, TreeMobility};
 use crate::scene::Method;
 use crate::solver::{self, Diagonal, GmresParams, LinearOperator, lu};
 use serde::{Deserialize, Serialize};
 
 /// The integrator of a run.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Scheme {
     /// Dormand–Prince 5(4), embedded error estimate (overdamped).
@@ -233,10 +233,12 @@ pub struct FrozenMobility {
 }
 
 impl FrozenMobility {
-    /// Builds the operators at `x` and takes the product with its forces.
+    /// Builds the operators at `x` (the step's tree `step` refitted to `x`,
+    /// or exact sums) and takes the product with its forces.
     pub fn new(
         system: &System,
         x: &[f64],
+        step: Option<&TreeMobility>,
         blocks: Blocks,
         method: Method,
         work: &mut WorkStats,
@@ -249,7 +251,7 @@ impl FrozenMobility {
                 Some(DenseMobility::assemble(&p, blocks))
             }
         };
-        let direct = system.operator(&p, blocks);
+        let direct = system.far_field().stage_operator(step, &p, blocks);
         let mut load = system.external_forces(&p);
         load.resize(blocks.dim(p.len()), 0.0);
         let mut overdamped = vec![0.0; load.len()];
@@ -332,7 +334,7 @@ pub fn implicit_drag(
         .map(|(u, v)| u - v)
         .collect();
     let delta = match &frozen.dense {
-        Some(dense) => solve_dense(dense, &inertia_over_h, &rhs),
+        Some(dense) => solve_dense(dense, &inertia_over_h, &rhs)?,
         None => solve_gmres(system, frozen, inertia_over_h, &rhs, state, params, work)?,
     };
     let mut v: Vec<f64> = state.v.iter().zip(&delta).map(|(v, d)| v + d).collect();
@@ -351,7 +353,11 @@ pub fn implicit_drag(
 
 /// Solves `(I + M S/h) δ = rhs` by assembling the matrix column by column,
 /// `A_rc = δ_rc + M_rc s_c`, and factoring it (the dense reference).
-fn solve_dense(dense: &DenseMobility, inertia_over_h: &[f64], rhs: &[f64]) -> Vec<f64> {
+fn solve_dense(
+    dense: &DenseMobility,
+    inertia_over_h: &[f64],
+    rhs: &[f64],
+) -> Result<Vec<f64>, Error> {
     let dim = dense.dim();
     let m = dense.as_faer();
     let mut a = vec![0.0; dim * dim];
@@ -361,7 +367,7 @@ fn solve_dense(dense: &DenseMobility, inertia_over_h: &[f64], rhs: &[f64]) -> Ve
         }
         column[c] += 1.0;
     }
-    lu::DenseLu::factor(a, dim).solve(rhs)
+    Ok(lu::DenseLu::factor(a, dim)?.solve(rhs))
 }
 
 /// Solves `(I + M S/h) δ = rhs` by GMRES from `δ = 0`.
@@ -447,7 +453,11 @@ pub fn implicit_drag_extrapolated(
     work: &mut WorkStats,
 ) -> Result<(InertialState, Vec<f64>), Error> {
     let columns = columns.clamp(2, EXTRAPOLATION_SUBSTEPS.len());
-    let mobility = FrozenMobility::new(system, &state.x, params.blocks, params.method, work)?;
+    // One tree per step, refitted at every substep, as the overdamped
+    // stages do: the substeps then see one smooth velocity field.
+    let step = system.step_tree(&state.x, params.blocks);
+    let step = step.as_ref();
+    let mobility = FrozenMobility::new(system, &state.x, step, params.blocks, params.method, work)?;
     let positions = state.x.len();
     // Row j of the table: the flat [x, v] of T_{j,1}, …, T_{j,j}.
     let mut table: Vec<Vec<Vec<f64>>> = Vec::new();
@@ -456,7 +466,7 @@ pub fn implicit_drag_extrapolated(
         let dt = h / substeps as f64;
         let mut s = implicit_drag(system, &mobility, state, dt, params, work)?;
         for _ in 1..substeps {
-            let m = FrozenMobility::new(system, &s.x, params.blocks, params.method, work)?;
+            let m = FrozenMobility::new(system, &s.x, step, params.blocks, params.method, work)?;
             s = implicit_drag(system, &m, &s, dt, params, work)?;
         }
         let mut row = vec![[s.x, s.v].concat()];
@@ -602,7 +612,13 @@ mod tests {
             std::path::Path::new("test.toml"),
         )
         .unwrap();
-        let system = System::new(&scene, None);
+        let (far_field, first) = crate::operator::far_field::FarFieldChoice::choose(
+            &scene.particles,
+            Blocks::Translation,
+            &scene.solver,
+            &[],
+        );
+        let system = System::new(&scene, far_field, first);
         let st = crate::dynamics::model::stokes_numbers(&scene)[0];
         assert!((st - 1.0).abs() < 1e-15);
         let gmres = GmresParams::default();

@@ -1,6 +1,6 @@
-//! Forces on the spheres and their time integration (PHYSICS.md §5–§7).
+//! The time integration of the spheres' motion (docs/MODEL.md, "Dynamics"):
+//! the model chosen for a scene, the integrators and the time loop.
 
-pub mod contacts;
 pub mod integrate;
 pub mod model;
 pub mod simulation;

@@ -16,9 +16,9 @@ use super::model::{Dynamics, Model, rotational_inertia, stokes_numbers};
 use super::system::{System, WorkStats};
 use crate::error::Error;
 use crate::operator::Blocks;
-use crate::operator::far_field::{self, FarFieldReport};
-use crate::scene::{FarField, Integrator, Method, Scene};
-use crate::solver::GmresParams;
+use crate::operator::far_field::{FarFieldChoice, FarFieldReport, Operator};
+use crate::scene::{Integrator, Scene};
+use crate::settings::SolverSettings;
 use serde::{Deserialize, Serialize};
 
 /// The integrated variables.
@@ -104,11 +104,8 @@ pub struct RunOptions {
     pub integrator: Integrator,
     /// Largest estimated position error per step, in a_ref.
     pub tolerance: f64,
-    pub method: Method,
-    pub gmres: GmresParams,
-    pub far_field: FarField,
-    /// Relative error the far-field tree must meet.
-    pub accuracy: f64,
+    /// Method, far field, accuracy and GMRES parameters of every solve.
+    pub solver: SolverSettings,
 }
 
 impl RunOptions {
@@ -118,14 +115,7 @@ impl RunOptions {
             output_interval: scene.run.output_interval,
             integrator: scene.run.integrator,
             tolerance: scene.run.tolerance,
-            method: scene.solver.method,
-            far_field: scene.solver.far_field,
-            accuracy: scene.solver.accuracy,
-            gmres: GmresParams {
-                tolerance: scene.solver.tolerance,
-                restart: scene.solver.restart,
-                max_iterations: scene.solver.max_iterations,
-            },
+            solver: scene.solver.clone(),
         }
     }
 }
@@ -179,16 +169,16 @@ impl<'a> Simulation<'a> {
             (Integrator::ImplicitDrag, Dynamics::Inertial) => {
                 (Scheme::ImplicitDrag, "asked for".to_owned())
             }
-            (asked, dynamics) => {
-                return Err(Error::Unsupported(format!(
-                    "{}: integrator {asked:?} does not integrate the {dynamics:?} model \
-                     (overdamped: dormand_prince or runge_kutta_gill; inertial: implicit_drag)",
-                    scene.path.display()
-                )));
+            (integrator, dynamics) => {
+                return Err(Error::IntegratorMismatch {
+                    scene: scene.path.clone(),
+                    integrator,
+                    dynamics,
+                });
             }
         };
         let blocks = Blocks::from_rotation(model.rotation);
-        let far_field = choose_far_field(scene, &options, blocks);
+        let (far_field, first) = choose_far_field(scene, &options.solver, blocks);
         let inertia = match model.dynamics {
             Dynamics::Overdamped => Vec::new(),
             Dynamics::Inertial => {
@@ -203,12 +193,12 @@ impl<'a> Simulation<'a> {
             }
         };
         Ok(Self {
-            system: System::new(scene, far_field.tree_params()),
+            far_field: far_field.report.clone(),
+            system: System::new(scene, far_field, first),
             model,
             scheme,
             scheme_reason,
             options,
-            far_field,
             blocks,
             inertia,
         })
@@ -357,7 +347,7 @@ impl<'a> Simulation<'a> {
             State::Overdamped { x } => {
                 // With the tree, one structure serves the whole step, and the
                 // first stage is evaluated with it rather than carried over.
-                let step = self.system.step_tree(x);
+                let step = self.system.step_tree(x, Blocks::Translation);
                 let mut f = |y: &[f64]| Ok(self.system.overdamped_velocity(y, step.as_ref(), work));
                 let k1 = match derivative.take() {
                     Some(k) if step.is_none() => k,
@@ -391,9 +381,9 @@ impl<'a> Simulation<'a> {
             State::Inertial(s) => {
                 let params = InertialParams {
                     blocks: self.blocks,
-                    method: self.options.method,
+                    method: self.options.solver.method,
                     inertia: &self.inertia,
-                    gmres: &self.options.gmres,
+                    gmres: &self.options.solver.gmres,
                 };
                 let (next, errors) = implicit_drag_extrapolated(
                     &self.system,
@@ -499,22 +489,16 @@ impl<'a> Simulation<'a> {
 }
 
 /// The far field of a run: the tree's θ is chosen once, for the weights of
-/// the starting configuration, and kept for the whole run.
-fn choose_far_field(scene: &Scene, options: &RunOptions, blocks: Blocks) -> FarFieldReport {
-    let (tree, reason) = far_field::wants_tree(options.far_field, scene.len());
-    if !tree {
-        return FarFieldReport::exact(reason);
-    }
+/// the starting configuration with the run's blocks, and kept for the whole
+/// run; the operator built for the check serves the first product.
+fn choose_far_field(
+    scene: &Scene,
+    settings: &SolverSettings,
+    blocks: Blocks,
+) -> (FarFieldChoice, Operator) {
     let mut weights = scene.weights();
     weights.resize(blocks.dim(scene.len()), 0.0);
-    far_field::tree_for_accuracy(
-        &scene.particles,
-        blocks,
-        options.accuracy,
-        &[&weights],
-        reason,
-    )
-    .1
+    FarFieldChoice::choose(&scene.particles, blocks, settings, &[&weights])
 }
 
 /// A step's result before the loop accepts it.

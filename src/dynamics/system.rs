@@ -1,13 +1,15 @@
 //! The right-hand sides of the equations of motion: forces on a
-//! configuration (weights and contacts) and the mobility products that turn
-//! them into velocities (PHYSICS.md §5, §7).
+//! configuration ([`crate::forces`]) and the mobility products that turn
+//! them into velocities (docs/MODEL.md, "Dynamics").
 
-use super::contacts::add_contact_forces;
-use crate::operator::{Blocks, DirectMobility, Operator, TreeMobility, TreeParams};
+use crate::forces::ExternalForces;
+use crate::operator::far_field::FarFieldChoice;
+use crate::operator::{Blocks, Operator, TreeMobility};
 use crate::particles::Particles;
 use crate::scene::Scene;
 use crate::solver::LinearOperator;
 use serde::Serialize;
+use std::sync::Mutex;
 
 /// Counters of the work done, for the run summary.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, serde::Deserialize)]
@@ -28,31 +30,65 @@ pub struct WorkStats {
 /// weights, positions supplied by the integrator as one 3N vector
 /// `[x_0, y_0, z_0, x_1, …]`.
 pub struct System<'a> {
+    /// The scene the spheres come from.
     pub scene: &'a Scene,
-    weights: Vec<f64>,
+    forces: ExternalForces,
     /// Spheres confined to the x–z plane (thesis §4.6).
     planar: bool,
-    /// The far-field tree's parameters, when the run uses it.
-    tree: Option<TreeParams>,
+    /// Exact sums or the tree, as chosen for the run.
+    far_field: FarFieldChoice,
+    /// The tree the far-field choice built and checked at the scene's
+    /// starting positions, kept for the first use at exactly those
+    /// positions (a tree is a deterministic function of them, so this
+    /// changes no bit of the run).
+    first_tree: Mutex<Option<TreeMobility>>,
 }
 
 impl<'a> System<'a> {
-    pub fn new(scene: &'a Scene, tree: Option<TreeParams>) -> Self {
+    /// The system of `scene` with the far field `far_field` and the operator
+    /// that choice built at the scene's positions.
+    pub fn new(scene: &'a Scene, far_field: FarFieldChoice, first: Operator) -> Self {
+        let first_tree = match first {
+            Operator::Tree(tree) => Some(tree),
+            Operator::Direct(_) => None,
+        };
         Self {
             scene,
-            weights: scene.weights(),
+            forces: ExternalForces::of_scene(scene),
             planar: scene.physics.two_dimensional,
-            tree,
+            far_field,
+            first_tree: Mutex::new(first_tree),
         }
     }
 
-    /// The mobility operator of the spheres `p`: exact pair sums, or the
-    /// tree with the run's parameters.
-    pub fn operator(&self, p: &Particles, blocks: Blocks) -> Operator {
-        match self.tree {
-            Some(params) => Operator::Tree(TreeMobility::new(p, blocks, params)),
-            None => Operator::Direct(DirectMobility::new(p, blocks)),
+    /// The far field of the run.
+    pub fn far_field(&self) -> &FarFieldChoice {
+        &self.far_field
+    }
+
+    /// The tree of a step (or of one product) at positions `x` with
+    /// `blocks`: the one built for the far-field choice when `x` are the
+    /// scene's starting positions, a new one otherwise; `None` with exact
+    /// sums.
+    pub fn step_tree(&self, x: &[f64], blocks: Blocks) -> Option<TreeMobility> {
+        if !self.far_field.is_tree() {
+            return None;
         }
+        let mut first = self.first_tree.lock().unwrap_or_else(|e| e.into_inner());
+        if first
+            .as_ref()
+            .is_some_and(|t| t.blocks() == blocks && self.at_start(x))
+        {
+            return first.take();
+        }
+        drop(first);
+        self.far_field.step_tree(&self.particles(x), blocks)
+    }
+
+    /// Whether `x` are exactly the scene's starting positions.
+    fn at_start(&self, x: &[f64]) -> bool {
+        let p = &self.scene.particles;
+        (0..p.len()).all(|k| x[3 * k] == p.x[k] && x[3 * k + 1] == p.y[k] && x[3 * k + 2] == p.z[k])
     }
 
     pub fn len(&self) -> usize {
@@ -77,11 +113,7 @@ impl<'a> System<'a> {
 
     /// External forces on the spheres `p` (weights plus contacts): 3N.
     pub fn external_forces(&self, p: &Particles) -> Vec<f64> {
-        let mut f = self.weights.clone();
-        if self.scene.physics.contacts {
-            add_contact_forces(p, self.scene.physics.stiffness, &mut f);
-        }
-        f
+        self.forces.at(p).0
     }
 
     /// Zeroes the components that leave the x–z plane: y for velocities
@@ -99,14 +131,6 @@ impl<'a> System<'a> {
         }
     }
 
-    /// The tree of one time step, built at its starting positions `x` and
-    /// refitted at every stage ([`TreeMobility::refit`]) so that the stages
-    /// see one smooth velocity field; `None` with exact pair sums.
-    pub fn step_tree(&self, x: &[f64]) -> Option<TreeMobility> {
-        self.tree
-            .map(|params| TreeMobility::new(&self.particles(x), Blocks::Translation, params))
-    }
-
     /// Overdamped velocities `U = M^tt F` at `x` (PHYSICS.md §5: torque-free
     /// spheres, so translation needs no rotation blocks), with the step's
     /// tree refitted to `x` when one is given.
@@ -118,10 +142,7 @@ impl<'a> System<'a> {
     ) -> Vec<f64> {
         let p = self.particles(x);
         let f = self.external_forces(&p);
-        let op = match step {
-            Some(tree) => Operator::Tree(tree.refit(&p)),
-            None => self.operator(&p, Blocks::Translation),
-        };
+        let op = self.far_field.stage_operator(step, &p, Blocks::Translation);
         let mut u = vec![0.0; f.len()];
         op.apply(&f, &mut u);
         stats.operators += 1;
@@ -137,7 +158,10 @@ impl<'a> System<'a> {
         let n = p.len();
         let mut f = self.external_forces(&p);
         f.resize(6 * n, 0.0);
-        let op = self.operator(&p, Blocks::TranslationRotation);
+        let op = match self.step_tree(x, Blocks::TranslationRotation) {
+            Some(tree) => Operator::Tree(tree),
+            None => self.far_field.operator(&p, Blocks::TranslationRotation),
+        };
         let mut u = vec![0.0; 6 * n];
         op.apply(&f, &mut u);
         stats.operators += 1;

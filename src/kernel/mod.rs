@@ -1,9 +1,12 @@
 //! The hydrodynamic kernel: Rotne–Prager–Yamakawa blocks as pure functions.
 //!
 //! Every consumer of the mobility (dense assembly, the matrix-free direct
-//! sum, and later the tree's near field) takes its physics from here, so the
-//! reference and the fast paths compute the same thing by construction.
+//! sum, the tree's near field, the far-field checks and the flow field)
+//! takes its physics from here, so the reference and the fast paths compute
+//! the same thing by construction.
 
+pub mod apply;
 pub mod rpy;
 
+pub use apply::{add_pair_velocity, field_velocity};
 pub use rpy::{PairCoefficients, far, pair, self_rotation, self_translation};

@@ -195,23 +195,16 @@ fn add_overlapping<const ROTATION: bool>(
 ) {
     let n = p.len();
     let ai = p.radius[i];
+    let triple = |v: &[f64], k: usize| [v[3 * k], v[3 * k + 1], v[3 * k + 2]];
+    let xi = [p.x[i], p.y[i], p.z[i]];
     for &j in partners {
-        let d = p.centre(i) - p.centre(j);
-        let r = d.norm();
-        let rhat = if r > 0.0 { d / r } else { d };
-        let c = kernel::pair(r, ai, p.radius[j]);
-        let f = nalgebra::Vector3::from_column_slice(&input[3 * j..3 * j + 3]);
-        let u = c.tt(&rhat) * f;
+        let d = [xi[0] - p.x[j], xi[1] - p.y[j], xi[2] - p.z[j]];
+        let t = ROTATION.then(|| triple(&input[3 * n..], j));
+        let (mut u, mut w) = ([0.0; 3], [0.0; 3]);
+        kernel::add_pair_velocity(d, ai, p.radius[j], triple(input, j), t, &mut u, &mut w);
         for k in 0..3 {
             sums.u[k] += u[k];
-        }
-        if ROTATION {
-            let t = nalgebra::Vector3::from_column_slice(&input[3 * n + 3 * j..3 * n + 3 * j + 3]);
-            let (u, w) = (c.tr(&rhat) * t, c.rt(&rhat) * f + c.rr(&rhat) * t);
-            for k in 0..3 {
-                sums.u[k] += u[k];
-                sums.w[k] += w[k];
-            }
+            sums.w[k] += w[k];
         }
     }
 }

@@ -7,7 +7,7 @@ use super::tree::{TreeMobility, TreeParams};
 use super::{Blocks, DirectMobility};
 use crate::kernel;
 use crate::particles::Particles;
-use crate::scene::FarField;
+use crate::settings::{FarField, SolverSettings};
 use crate::solver::LinearOperator;
 use serde::Serialize;
 
@@ -114,6 +114,82 @@ pub fn wants_tree(asked: FarField, n: usize) -> (bool, String) {
     }
 }
 
+/// The far field of a problem or a run, once chosen: exact pair sums, or
+/// the tree with the opening angle the accuracy control settled on. The one
+/// place that decides and builds the matrix-free mobility, for the instant
+/// problems ([`crate::problem`]) and the time loop ([`crate::dynamics`]).
+#[derive(Clone, Debug)]
+pub struct FarFieldChoice {
+    /// What was chosen and why, for summaries.
+    pub report: FarFieldReport,
+    tree: Option<TreeParams>,
+}
+
+impl FarFieldChoice {
+    /// Chooses the far field of the spheres `p` as `settings` ask, the tree's
+    /// θ checked on every vector of `checks` (generalised loads of
+    /// `blocks.dim(n)` entries); returns the choice with the operator it
+    /// built for `p`, so that no tree is built only to be checked.
+    pub fn choose(
+        p: &Particles,
+        blocks: Blocks,
+        settings: &SolverSettings,
+        checks: &[&[f64]],
+    ) -> (Self, Operator) {
+        let (tree, reason) = wants_tree(settings.far_field, p.len());
+        if tree {
+            let (tree, report) = tree_for_accuracy(p, blocks, settings.accuracy, checks, reason);
+            let choice = Self {
+                tree: report.tree_params(),
+                report,
+            };
+            (choice, Operator::Tree(tree))
+        } else {
+            let choice = Self {
+                report: FarFieldReport::exact(reason),
+                tree: None,
+            };
+            (choice, Operator::Direct(DirectMobility::new(p, blocks)))
+        }
+    }
+
+    /// Whether the tree was chosen.
+    pub fn is_tree(&self) -> bool {
+        self.tree.is_some()
+    }
+
+    /// The operator of the spheres `p`: exact sums, or a new tree with the
+    /// chosen parameters.
+    pub fn operator(&self, p: &Particles, blocks: Blocks) -> Operator {
+        match self.tree {
+            Some(params) => Operator::Tree(TreeMobility::new(p, blocks, params)),
+            None => Operator::Direct(DirectMobility::new(p, blocks)),
+        }
+    }
+
+    /// The tree of one time step, built at its starting spheres `p`, which
+    /// every stage of the step refits ([`Self::stage_operator`]); `None`
+    /// with exact sums.
+    pub fn step_tree(&self, p: &Particles, blocks: Blocks) -> Option<TreeMobility> {
+        self.tree.map(|params| TreeMobility::new(p, blocks, params))
+    }
+
+    /// The operator of a stage at spheres `p`: the step's tree refitted to
+    /// them ([`TreeMobility::refit`]), so that the stages see one smooth
+    /// velocity field, or exact sums.
+    pub fn stage_operator(
+        &self,
+        step: Option<&TreeMobility>,
+        p: &Particles,
+        blocks: Blocks,
+    ) -> Operator {
+        match step {
+            Some(tree) => Operator::Tree(tree.refit(p)),
+            None => self.operator(p, blocks),
+        }
+    }
+}
+
 /// Builds the tree for `p` whose sampled error on every vector of `checks`
 /// is at most `accuracy`, and reports it.
 pub fn tree_for_accuracy(
@@ -188,11 +264,11 @@ fn exact_velocity(p: &Particles, blocks: Blocks, v: &[f64], i: usize) -> [f64; 6
     let ai = p.radius[i];
     let mut out = [0.0; 6];
     let load = |j: usize, offset: usize| {
-        nalgebra::Vector3::new(
+        [
             v[offset + 3 * j],
             v[offset + 3 * j + 1],
             v[offset + 3 * j + 2],
-        )
+        ]
     };
     for k in 0..3 {
         out[k] = kernel::self_translation(ai) * v[3 * i + k];
@@ -200,23 +276,15 @@ fn exact_velocity(p: &Particles, blocks: Blocks, v: &[f64], i: usize) -> [f64; 6
             out[3 + k] = kernel::self_rotation(ai) * v[3 * n + 3 * i + k];
         }
     }
+    let (mut u, mut w) = ([0.0; 3], [0.0; 3]);
     for j in (0..n).filter(|&j| j != i) {
-        let d = p.centre(i) - p.centre(j);
-        let r = d.norm();
-        let rhat = if r > 0.0 { d / r } else { d };
-        let c = kernel::pair(r, ai, p.radius[j]);
-        let f = load(j, 0);
-        let mut u = c.tt(&rhat) * f;
-        let mut w = nalgebra::Vector3::zeros();
-        if rotation {
-            let t = load(j, 3 * n);
-            u += c.tr(&rhat) * t;
-            w = c.rt(&rhat) * f + c.rr(&rhat) * t;
-        }
-        for k in 0..3 {
-            out[k] += u[k];
-            out[3 + k] += w[k];
-        }
+        let d = [p.x[i] - p.x[j], p.y[i] - p.y[j], p.z[i] - p.z[j]];
+        let t = rotation.then(|| load(j, 3 * n));
+        kernel::add_pair_velocity(d, ai, p.radius[j], load(j, 0), t, &mut u, &mut w);
+    }
+    for k in 0..3 {
+        out[k] += u[k];
+        out[3 + k] += w[k];
     }
     out
 }

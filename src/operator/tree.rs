@@ -166,14 +166,6 @@ fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
     a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 }
 
-fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [
-        a[1] * b[2] - a[2] * b[1],
-        a[2] * b[0] - a[0] * b[2],
-        a[0] * b[1] - a[1] * b[0],
-    ]
-}
-
 fn add_scaled(out: &mut [f64; 3], c: f64, v: [f64; 3]) {
     for k in 0..3 {
         out[k] += c * v[k];
@@ -291,8 +283,14 @@ impl TreeMobility {
         }
     }
 
+    /// The opening angle, order and leaf size the tree was built with.
     pub fn params(&self) -> TreeParams {
         self.params
+    }
+
+    /// The blocks of the grand mobility the tree applies.
+    pub fn blocks(&self) -> Blocks {
+        self.blocks
     }
 
     /// Moments of every node for the sorted loads `f` (and `t`).
@@ -929,29 +927,8 @@ impl TreeMobility {
         u: &mut [f64; 3],
         w: &mut [f64; 3],
     ) {
-        let d = sub(xi, self.x[j]);
-        let r = dot(d, d).sqrt();
-        if r == 0.0 {
-            // Concentric spheres: the nested form's isotropic parts alone.
-            let c = kernel::pair(0.0, ai, self.a[j]);
-            add_scaled(u, c.tt_iso, f[j]);
-            if self.blocks.rotation() {
-                add_scaled(w, c.rr_iso, t[j]);
-            }
-            return;
-        }
-        let rhat = [d[0] / r, d[1] / r, d[2] / r];
-        let c = kernel::pair(r, ai, self.a[j]);
-        let fj = f[j];
-        add_scaled(u, c.tt_iso, fj);
-        add_scaled(u, c.tt_dyad * dot(rhat, fj), rhat);
-        if self.blocks.rotation() {
-            let tj = t[j];
-            add_scaled(u, c.tr_cross, cross(tj, rhat));
-            add_scaled(w, c.rt_cross, cross(fj, rhat));
-            add_scaled(w, c.rr_iso, tj);
-            add_scaled(w, c.rr_dyad * dot(rhat, tj), rhat);
-        }
+        let t = self.blocks.rotation().then(|| t[j]);
+        kernel::add_pair_velocity(sub(xi, self.x[j]), ai, self.a[j], f[j], t, u, w);
     }
 }
 

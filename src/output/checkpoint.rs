@@ -67,26 +67,27 @@ impl Checkpoint {
             path: path.clone(),
             source,
         })?;
-        let checkpoint: Self = serde_json::from_slice(&text).map_err(|e| {
-            Error::Unsupported(format!(
-                "{}: not a checkpoint of this version of sediment ({e})",
-                path.display()
-            ))
+        let checkpoint: Self = serde_json::from_slice(&text).map_err(|e| Error::Resume {
+            path: path.clone(),
+            why: format!("not a checkpoint of this version of sediment ({e})"),
         })?;
         if checkpoint.version != VERSION {
-            return Err(Error::Unsupported(format!(
-                "{}: checkpoint version {} cannot be resumed by this sediment (version {VERSION})",
-                path.display(),
-                checkpoint.version
-            )));
+            return Err(Error::Resume {
+                path,
+                why: format!(
+                    "checkpoint version {} cannot be resumed by this sediment (version {VERSION})",
+                    checkpoint.version
+                ),
+            });
         }
         if checkpoint.fingerprint != fingerprint {
-            return Err(Error::Unsupported(format!(
-                "{}: the scene file or the run's settings (integrator, tolerances, method, \
-                 model) differ from those of the saved run; resume with the same ones, or \
-                 start again without --resume",
-                path.display()
-            )));
+            return Err(Error::Resume {
+                path,
+                why: "the scene file or the run's settings (integrator, tolerances, method, \
+                      model) differ from those of the saved run; resume with the same ones, or \
+                      start again without --resume"
+                    .into(),
+            });
         }
         Ok(checkpoint)
     }

@@ -14,7 +14,7 @@ use std::path::{Path, PathBuf};
 pub const TRAJECTORY_HEADER: &str = "t,id,x,y,z,vx,vy,vz,wx,wy,wz";
 
 /// The optional frame formats of `sediment run --format`.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum FrameFormat {
     /// `DIR/trajectory.xyz`, extended XYZ (OVITO, ASE).
@@ -55,11 +55,13 @@ impl AppendFile {
             .map_err(|e| io_error(path, e))?;
         let actual = file.metadata().map_err(|e| io_error(path, e))?.len();
         if actual < length {
-            return Err(Error::Unsupported(format!(
-                "{}: holds {actual} bytes but the checkpoint expects at least {length}: \
-                 the file was changed since; start the run again without --resume",
-                path.display()
-            )));
+            return Err(Error::Resume {
+                path: path.to_path_buf(),
+                why: format!(
+                    "holds {actual} bytes but the checkpoint expects at least {length}: \
+                     the file was changed since; start the run again without --resume"
+                ),
+            });
         }
         file.set_len(length).map_err(|e| io_error(path, e))?;
         file.seek(SeekFrom::End(0)).map_err(|e| io_error(path, e))?;
@@ -116,18 +118,19 @@ pub fn write_csv_frame(file: &mut AppendFile, frame: &Frame) -> Result<(), Error
 }
 
 /// One extended-XYZ frame: the count, a comment line declaring the columns
-/// (`Properties=…`) and the time, then a line per sphere.
+/// (`Properties=…`, with the sphere's `id`, which OVITO tracks particles
+/// by) and the time, then a line per sphere.
 pub fn write_xyz_frame(file: &mut AppendFile, frame: &Frame, radius: &[f64]) -> Result<(), Error> {
     file.append(|out| {
         writeln!(out, "{}", radius.len())?;
         writeln!(
             out,
-            "Properties=species:S:1:pos:R:3:radius:R:1:velocity:R:3:angular_velocity:R:3 \
+            "Properties=species:S:1:id:I:1:pos:R:3:radius:R:1:velocity:R:3:angular_velocity:R:3 \
              Time={:?} pbc=\"F F F\"",
             frame.t
         )?;
         for (k, a) in radius.iter().enumerate() {
-            write!(out, "S")?;
+            write!(out, "S {k}")?;
             for (v, with_radius) in [(frame.x, true), (frame.v, false), (frame.w, false)] {
                 write!(out, " {:?} {:?} {:?}", v[3 * k], v[3 * k + 1], v[3 * k + 2])?;
                 if with_radius {
@@ -140,10 +143,81 @@ pub fn write_xyz_frame(file: &mut AppendFile, frame: &Frame, radius: &[f64]) -> 
     })
 }
 
+/// The VTK frames of a run, `DIR/vtk/frame_NNNNNN.vtk`, with their index
+/// `DIR/vtk/frames.vtk.series` (ParaView's file-series JSON: every frame's
+/// file and physical time), rewritten atomically after every frame so that
+/// ParaView plays the run with its own clock.
+pub struct VtkSeries {
+    dir: PathBuf,
+    /// `(file name, time)` of every frame written.
+    entries: Vec<(String, f64)>,
+}
+
+/// The series index's file name inside `DIR/vtk`.
+pub const VTK_SERIES: &str = "frames.vtk.series";
+
+impl VtkSeries {
+    /// Opens the series of the run in `run_dir`, keeping the entries of its
+    /// first `frames` frames (those a resumed run has already written; 0
+    /// for a new run).
+    pub fn create(run_dir: &Path, frames: u64) -> Result<Self, Error> {
+        let dir = run_dir.join("vtk");
+        std::fs::create_dir_all(&dir).map_err(Error::io(&dir))?;
+        let mut entries = Vec::new();
+        if frames > 0 {
+            let path = dir.join(VTK_SERIES);
+            let text = std::fs::read_to_string(&path).map_err(Error::io(&path))?;
+            let series: serde_json::Value =
+                serde_json::from_str(&text).map_err(|e| Error::Resume {
+                    path: path.clone(),
+                    why: format!("not a VTK series index ({e})"),
+                })?;
+            for file in series["files"].as_array().into_iter().flatten() {
+                if let (Some(name), Some(time)) = (file["name"].as_str(), file["time"].as_f64()) {
+                    entries.push((name.to_owned(), time));
+                }
+            }
+            if (entries.len() as u64) < frames {
+                return Err(Error::Resume {
+                    path,
+                    why: format!(
+                        "lists {} frames but the checkpoint has written {frames}: start the run \
+                         again without --resume",
+                        entries.len()
+                    ),
+                });
+            }
+            entries.truncate(frames as usize);
+        }
+        Ok(Self { dir, entries })
+    }
+
+    /// Writes `frame` and adds it to the index.
+    pub fn write(&mut self, frame: &Frame, radius: &[f64]) -> Result<(), Error> {
+        let name = write_vtk_frame(&self.dir, frame, radius)?;
+        self.entries.push((name, frame.t));
+        let files: Vec<serde_json::Value> = self
+            .entries
+            .iter()
+            .map(|(name, time)| serde_json::json!({ "name": name, "time": time }))
+            .collect();
+        let series = serde_json::json!({ "file-series-version": "1.0", "files": files });
+        let path = self.dir.join(VTK_SERIES);
+        let temporary = self
+            .dir
+            .join(format!("{VTK_SERIES}.{}.tmp", std::process::id()));
+        std::fs::write(&temporary, series.to_string())
+            .and_then(|()| std::fs::rename(&temporary, &path))
+            .map_err(Error::io(&path))
+    }
+}
+
 /// `DIR/vtk/frame_NNNNNN.vtk`: legacy ASCII VTK polydata, one vertex per
-/// sphere, with point fields `radius`, `velocity` and `angular_velocity`.
-pub fn write_vtk_frame(dir: &Path, frame: &Frame, radius: &[f64]) -> Result<(), Error> {
-    let path = dir.join(format!("frame_{:06}.vtk", frame.index));
+/// sphere, with point fields `id`, `radius`, `velocity` and
+/// `angular_velocity`; returns the file's name.
+fn write_vtk_frame(dir: &Path, frame: &Frame, radius: &[f64]) -> Result<String, Error> {
+    let name = format!("frame_{:06}.vtk", frame.index);
+    let path = dir.join(&name);
     let n = radius.len();
     let mut out = Vec::new();
     let write = |out: &mut Vec<u8>| -> std::io::Result<()> {
@@ -159,8 +233,12 @@ pub fn write_vtk_frame(dir: &Path, frame: &Frame, radius: &[f64]) -> Result<(), 
         }
         writeln!(
             out,
-            "POINT_DATA {n}\nSCALARS radius double 1\nLOOKUP_TABLE default"
+            "POINT_DATA {n}\nSCALARS id int 1\nLOOKUP_TABLE default"
         )?;
+        for k in 0..n {
+            writeln!(out, "{k}")?;
+        }
+        writeln!(out, "SCALARS radius double 1\nLOOKUP_TABLE default")?;
         for a in radius {
             writeln!(out, "{a:?}")?;
         }
@@ -173,5 +251,6 @@ pub fn write_vtk_frame(dir: &Path, frame: &Frame, radius: &[f64]) -> Result<(), 
         Ok(())
     };
     write(&mut out).expect("writing to memory cannot fail");
-    std::fs::write(&path, out).map_err(|e| io_error(&path, e))
+    std::fs::write(&path, out).map_err(|e| io_error(&path, e))?;
+    Ok(name)
 }

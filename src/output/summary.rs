@@ -57,7 +57,7 @@ impl<'a> SolveSummary<'a> {
             .unwrap_or_else(|| FarFieldReport::exact("exact pair sums"));
         Self {
             problem: options.problem,
-            method: options.method,
+            method: options.solver.method,
             far_field: far.used,
             particles: scene.len(),
             unknowns: solution.velocities.len(),
@@ -68,9 +68,9 @@ impl<'a> SolveSummary<'a> {
             threads,
             scene: scene.path.display().to_string(),
             rotation: options.rotation,
-            tolerance: options.gmres.tolerance,
-            restart: options.gmres.restart,
-            max_iterations: options.gmres.max_iterations,
+            tolerance: options.solver.gmres.tolerance,
+            restart: options.solver.gmres.restart,
+            max_iterations: options.solver.gmres.max_iterations,
             cycles: s.cycles,
             residual_history: &s.residual_history,
             contact_pairs: s.contact_pairs,
@@ -80,7 +80,7 @@ impl<'a> SolveSummary<'a> {
             theta: far.theta,
             order: far.order,
             estimated_error: far.estimated_error,
-            accuracy: options.accuracy,
+            accuracy: options.solver.accuracy,
         }
     }
 }
@@ -168,8 +168,8 @@ impl<'a> RunSummary<'a> {
             integrator: simulation.scheme,
             integrator_reason: &simulation.scheme_reason,
             tolerance: o.tolerance,
-            method: o.method,
-            gmres_tolerance: o.gmres.tolerance,
+            method: o.solver.method,
+            gmres_tolerance: o.solver.gmres.tolerance,
             t_end: o.t_end,
             t_reached: progress.t,
             frames: progress.next_frame,

@@ -2,6 +2,7 @@
 //! table rejects unknown keys, and every value that validation may reject
 //! keeps its span so the error can name its line.
 
+pub use crate::settings::{FarField, Method};
 use serde::Deserialize;
 use toml::Spanned;
 
@@ -35,21 +36,6 @@ pub enum Inertia {
     Auto,
     Overdamped,
     Inertial,
-}
-
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize, serde::Serialize, clap::ValueEnum)]
-#[serde(rename_all = "lowercase")]
-pub enum Method {
-    Gmres,
-    Lu,
-}
-
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize, serde::Serialize, clap::ValueEnum)]
-#[serde(rename_all = "lowercase")]
-pub enum FarField {
-    Exact,
-    Tree,
-    Auto,
 }
 
 #[derive(Deserialize)]
@@ -86,7 +72,7 @@ pub struct RawRun {
 /// `[run] integrator`: the time integrator (PHYSICS.md §6); `auto` takes
 /// Dormand–Prince for the overdamped model and implicit drag for the
 /// inertial one.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize, serde::Serialize, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize, serde::Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Integrator {
     Auto,

@@ -11,6 +11,7 @@ pub use error::SceneError;
 pub use format::{FarField, Inertia, Integrator, Method};
 
 use crate::particles::Particles;
+pub use crate::settings::SolverSettings;
 use std::path::{Path, PathBuf};
 
 /// The contact spring constant used when a scene gives none: force per
@@ -39,21 +40,6 @@ pub struct Physics {
     pub stiffness: f64,
     pub two_dimensional: bool,
     pub allow_overlap: bool,
-}
-
-/// `[solver]`.
-#[derive(Clone, Debug, PartialEq)]
-pub struct SolverSettings {
-    pub method: Method,
-    /// GMRES relative residual.
-    pub tolerance: f64,
-    pub far_field: FarField,
-    /// Relative error the far-field tree must meet.
-    pub accuracy: f64,
-    /// GMRES restart length.
-    pub restart: usize,
-    /// GMRES iteration cap.
-    pub max_iterations: usize,
 }
 
 /// `[run]`.
@@ -113,20 +99,13 @@ impl Scene {
         self.particles.is_empty()
     }
 
-    /// Buoyant weight of every sphere as a 3N force vector (on the fluid):
-    /// `F_g,k = −a_k³ (γ_k − 1)/(γ_ref − 1) ẑ` (PHYSICS.md §2).
+    /// Buoyant weight of every sphere as a 3N force vector (on the fluid),
+    /// [`crate::forces::weights`].
     pub fn weights(&self) -> Vec<f64> {
-        let gamma_ref = self.fluid.density_ratio;
-        let mut f = vec![0.0; 3 * self.len()];
-        for (k, (a, gamma)) in self
-            .particles
-            .radius
-            .iter()
-            .zip(&self.density_ratio)
-            .enumerate()
-        {
-            f[3 * k + 2] = -a * a * a * (gamma - 1.0) / (gamma_ref - 1.0);
-        }
-        f
+        crate::forces::weights(
+            &self.particles.radius,
+            &self.density_ratio,
+            self.fluid.density_ratio,
+        )
     }
 }

@@ -2,7 +2,7 @@
 //! overlap check, each failure naming the file, line and key.
 
 use super::error::{SceneError, Source};
-use super::format::{FarField, Inertia, Method, RawCloud, RawLattice, RawScene};
+use super::format::{Inertia, RawCloud, RawLattice, RawScene};
 use super::generate;
 use super::{
     DEFAULT_RUN_TOLERANCE, DEFAULT_STIFFNESS, Fluid, Integrator, Physics, RunSettings, Scene,
@@ -10,7 +10,6 @@ use super::{
 };
 use crate::neighbors::overlapping_pairs;
 use crate::particles::Particles;
-use crate::solver::GmresParams;
 use std::ops::Range;
 use toml::Spanned;
 
@@ -266,19 +265,11 @@ fn physics(c: &Checker, raw: &RawScene) -> Result<Physics> {
 }
 
 fn solver(c: &Checker, raw: &RawScene) -> Result<SolverSettings> {
-    let defaults = GmresParams::default();
-    let mut s = SolverSettings {
-        method: Method::Gmres,
-        tolerance: defaults.tolerance,
-        far_field: FarField::Auto,
-        accuracy: 1e-3,
-        restart: defaults.restart,
-        max_iterations: defaults.max_iterations,
-    };
+    let mut s = SolverSettings::default();
     if let Some(r) = &raw.solver {
         s.method = r.method.unwrap_or(s.method);
         if let Some(t) = &r.tolerance {
-            s.tolerance = c.unit_interval(t, "solver.tolerance")?;
+            s.gmres.tolerance = c.unit_interval(t, "solver.tolerance")?;
         }
         if let Some(f) = &r.far_field {
             s.far_field = *f.get_ref();
@@ -287,11 +278,11 @@ fn solver(c: &Checker, raw: &RawScene) -> Result<SolverSettings> {
             s.accuracy = c.unit_interval(a, "solver.accuracy")?;
         }
         for (value, key, target) in [
-            (&r.restart, "solver.restart", &mut s.restart),
+            (&r.restart, "solver.restart", &mut s.gmres.restart),
             (
                 &r.max_iterations,
                 "solver.max_iterations",
-                &mut s.max_iterations,
+                &mut s.gmres.max_iterations,
             ),
         ] {
             if let Some(v) = value {

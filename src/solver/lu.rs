@@ -38,8 +38,10 @@ pub fn check_fits(needed: u64) -> Result<(), SolverError> {
 
 impl DenseLu {
     /// Factors the column-major `dim × dim` matrix in `data` in place, with
-    /// the threads of the current rayon pool.
-    pub fn factor(mut data: Vec<f64>, dim: usize) -> Self {
+    /// the threads of the current rayon pool. A matrix that is singular to
+    /// working precision, a pivot `|u_kk| ≤ dim · ε · max_k |u_kk|` (or a
+    /// non-finite entry), is refused: its solutions would be noise.
+    pub fn factor(mut data: Vec<f64>, dim: usize) -> Result<Self, SolverError> {
         assert_eq!(data.len(), dim * dim, "matrix size");
         let par = Par::rayon(0);
         let mut perm_forward = vec![0usize; dim];
@@ -58,12 +60,18 @@ impl DenseLu {
             MemStack::new(&mut scratch),
             Default::default(),
         );
-        Self {
+        let pivots: Vec<f64> = (0..dim).map(|k| data[k * dim + k].abs()).collect();
+        let largest = pivots.iter().copied().fold(0.0, f64::max);
+        let floor = dim as f64 * f64::EPSILON * largest;
+        if let Some(pivot) = pivots.iter().position(|&u| !(u.is_finite() && u > floor)) {
+            return Err(SolverError::Singular { pivot, dim });
+        }
+        Ok(Self {
             dim,
             factors: data,
             perm_forward,
             perm_inverse,
-        }
+        })
     }
 
     pub fn dim(&self) -> usize {

@@ -59,6 +59,9 @@ pub enum SolverError {
     },
     /// A non-finite number appeared (a singular or corrupted system).
     NotFinite { iterations: usize },
+    /// Dense LU met a pivot that is zero (or non-finite) to working
+    /// precision: the matrix is singular.
+    Singular { pivot: usize, dim: usize },
 }
 
 impl std::fmt::Display for SolverError {
@@ -82,6 +85,11 @@ impl std::fmt::Display for SolverError {
                  use --method gmres, which needs no matrix",
                 *needed_bytes as f64 / GIB,
                 *available_bytes as f64 / GIB
+            ),
+            Self::Singular { pivot, dim } => write!(
+                f,
+                "the {dim} × {dim} matrix is singular to working precision (pivot {pivot} of the LU \
+                 factorisation is zero or not finite): coincident spheres, or non-finite input"
             ),
             Self::NotFinite { iterations } => {
                 write!(

@@ -1,6 +1,9 @@
 //! Quantities of the thesis's §4 and of the exact two-sphere solution, computed
 //! from the library for `sediment validate` and the tests (docs/VALIDATION.md).
 
+pub mod hard_cases;
+pub mod twin_multipole;
+
 use crate::dynamics::model::Model;
 use crate::dynamics::simulation::{RunOptions, Simulation};
 use crate::error::Error;

@@ -1,0 +1,321 @@
+//! A run into a directory, as `sediment run` and the Python package's
+//! `run` do it (docs/SCENES.md, "sediment run"): the scene loaded, the
+//! model and far field chosen, frames streamed to `DIR/trajectory.csv`
+//! (and XYZ or VTK on request), a checkpoint after every frame, a resume
+//! that repeats the uninterrupted run bit for bit, and `DIR/summary.json`
+//! written however the run ends. What a caller shows of it (a progress
+//! bar, a message) and when it asks the run to stop is its [`Observer`].
+
+use crate::dynamics::model::Model;
+use crate::dynamics::simulation::{Frame, Outcome, Progress, RunOptions, Simulation};
+use crate::error::Error;
+use crate::output::checkpoint::{Checkpoint, fingerprint};
+use crate::output::frames::{
+    AppendFile, FrameFormat, TRAJECTORY_HEADER, VtkSeries, write_csv_frame, write_xyz_frame,
+};
+use crate::output::summary::{RunStatus, RunSummary};
+use crate::scene::{FarField, Integrator, Method, Scene};
+use crate::threads::with_threads;
+use std::cell::RefCell;
+use std::fs::File;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// What to run and how: the scene, the directory, and the overrides of the
+/// scene's `[run]` and `[solver]` keys (`None`: the scene's value).
+#[derive(Clone, Debug, Default)]
+pub struct RunRequest {
+    /// The scene file.
+    pub scene: PathBuf,
+    /// The run directory (created if missing).
+    pub out: PathBuf,
+    /// Overrides `[run] t_end`.
+    pub t_end: Option<f64>,
+    /// Worker threads (`None`: all cores).
+    pub threads: Option<usize>,
+    /// Continue the stopped run in `out` from its checkpoint.
+    pub resume: bool,
+    /// Replace a run already in `out`.
+    pub force: bool,
+    /// Frame formats besides the trajectory CSV.
+    pub formats: Vec<FrameFormat>,
+    /// Overrides `[run] integrator`.
+    pub integrator: Option<Integrator>,
+    /// Overrides `[run] tolerance` (largest position error per step, a_ref).
+    pub step_tolerance: Option<f64>,
+    /// Overrides `[solver] method`.
+    pub method: Option<Method>,
+    /// Overrides `[solver] far_field`.
+    pub far_field: Option<FarField>,
+    /// Overrides `[solver] accuracy`.
+    pub accuracy: Option<f64>,
+}
+
+/// What the caller of [`run`] sees of it. Every method has a default that
+/// does nothing, so a script's run is silent.
+pub trait Observer: Send {
+    /// The run is set up: model, integrator and far field are chosen, and
+    /// `progress` is where it starts (t = 0, or the checkpoint's state).
+    fn started(&mut self, _simulation: &Simulation, _progress: &Progress, _resumed: bool) {}
+    /// Frame `progress.next_frame − 1` at time `t` is written.
+    fn frame(&mut self, _t: f64, _progress: &Progress) {}
+    /// Asked before every step: `true` stops the run with a checkpoint.
+    fn stop_requested(&self) -> bool {
+        false
+    }
+    /// The time loop has ended, however.
+    fn finished(&mut self) {}
+}
+
+/// An observer that shows nothing and never stops a run.
+pub struct Silent;
+
+impl Observer for Silent {}
+
+/// The name of the lock file of a run directory.
+const LOCK_FILE: &str = ".sediment.lock";
+
+/// The open frame files of a run.
+struct FrameFiles {
+    trajectory: AppendFile,
+    xyz: Option<AppendFile>,
+    vtk: Option<VtkSeries>,
+}
+
+/// Runs `request`, telling `observer` how it goes; returns the summary
+/// written to `DIR/summary.json`. A run stopped by the observer ends with
+/// [`Error::Interrupted`] after saving its checkpoint; a failed one has
+/// written its summary and kept every frame before the failure.
+pub fn run(request: &RunRequest, observer: &mut dyn Observer) -> Result<serde_json::Value, Error> {
+    let scene = Scene::load(&request.scene)?;
+    let options = options(&scene, request)?;
+    prepare_dir(&request.out)?;
+    let _lock = lock_dir(&request.out)?;
+    let simulation = Simulation::new(&scene, Model::choose(&scene), options)?;
+    let digest = run_fingerprint(request, &simulation)?;
+
+    let (mut progress, mut files, wall_before) = if request.resume {
+        resume(request, &digest)?
+    } else {
+        start(request, &simulation)?
+    };
+    observer.started(&simulation, &progress, request.resume);
+    let clock = Instant::now();
+    let out = &request.out;
+    let radius = &scene.particles.radius;
+    let simulation_ref = &simulation;
+    let digest_ref = &digest;
+    // The frame callback and the stop check both reach the observer, one
+    // at a time, on the thread that runs the loop.
+    let observer = RefCell::new(observer);
+    let ((result, progress, files, observer), threads) =
+        with_threads("threads", request.threads, move || {
+            let result = simulation_ref.advance(
+                &mut progress,
+                |frame, p| {
+                    write_frame(&mut files, frame, radius)?;
+                    Checkpoint::new(
+                        digest_ref.clone(),
+                        p.clone(),
+                        files.trajectory.len(),
+                        files.xyz.as_ref().map(AppendFile::len),
+                        wall_before + clock.elapsed().as_secs_f64(),
+                    )
+                    .save(out)?;
+                    observer.borrow_mut().frame(frame.t, p);
+                    Ok(())
+                },
+                || observer.borrow().stop_requested(),
+            );
+            (result, progress, files, observer)
+        })?;
+    observer.into_inner().finished();
+    let wall = wall_before + clock.elapsed().as_secs_f64();
+
+    let status = match &result {
+        Ok(Outcome::Finished) => RunStatus::Finished,
+        Ok(Outcome::Interrupted) => RunStatus::Interrupted,
+        Err(_) => RunStatus::Failed,
+    };
+    let mut summary = RunSummary::new(&simulation, &progress, status, wall, threads);
+    summary.error = result.as_ref().err().map(ToString::to_string);
+    let summary = write_summary(&request.out, &summary)?;
+    match result? {
+        Outcome::Finished => Ok(summary),
+        Outcome::Interrupted => {
+            Checkpoint::new(
+                digest,
+                progress.clone(),
+                files.trajectory.len(),
+                files.xyz.as_ref().map(AppendFile::len),
+                wall,
+            )
+            .save(&request.out)?;
+            Err(Error::Interrupted {
+                t: progress.t,
+                resume: format!(
+                    "sediment run {} --out {} --resume",
+                    request.scene.display(),
+                    request.out.display()
+                ),
+            })
+        }
+    }
+}
+
+/// Creates `dir` if needed and proves it writable, before any work starts.
+fn prepare_dir(dir: &Path) -> Result<(), Error> {
+    let probe = dir.join(format!(".sediment-write-test-{}", std::process::id()));
+    std::fs::create_dir_all(dir)
+        .and_then(|()| std::fs::write(&probe, b""))
+        .and_then(|()| std::fs::remove_file(&probe))
+        .map_err(Error::io(dir))
+}
+
+/// Takes the run directory's advisory lock (released when the returned
+/// file is dropped or the process ends), so that two runs never write into
+/// one directory.
+fn lock_dir(dir: &Path) -> Result<File, Error> {
+    let path = dir.join(LOCK_FILE);
+    let file = File::options()
+        .create(true)
+        .truncate(false)
+        .write(true)
+        .open(&path)
+        .map_err(Error::io(&path))?;
+    match file.try_lock() {
+        Ok(()) => Ok(file),
+        Err(std::fs::TryLockError::WouldBlock) => Err(Error::DirectoryInUse {
+            dir: dir.to_path_buf(),
+        }),
+        Err(std::fs::TryLockError::Error(source)) => Err(Error::Io { path, source }),
+    }
+}
+
+/// The scene's run settings with the request's overrides.
+fn options(scene: &Scene, request: &RunRequest) -> Result<RunOptions, Error> {
+    let mut options = RunOptions::from_scene(scene);
+    if let Some(t) = request.t_end {
+        if !(t.is_finite() && t >= 0.0) {
+            return Err(Error::invalid("t_end", "a finite time ≥ 0", t));
+        }
+        options.t_end = t;
+    }
+    if let Some(tol) = request.step_tolerance {
+        options.tolerance = in_unit_interval("step_tolerance", tol)?;
+    }
+    if let Some(i) = request.integrator {
+        options.integrator = i;
+    }
+    if let Some(m) = request.method {
+        options.solver.method = m;
+    }
+    if let Some(f) = request.far_field {
+        options.solver.far_field = f;
+    }
+    if let Some(eps) = request.accuracy {
+        options.solver.accuracy = in_unit_interval("accuracy", eps)?;
+    }
+    Ok(options)
+}
+
+/// `v` if it lies strictly between 0 and 1.
+pub fn in_unit_interval(name: &str, v: f64) -> Result<f64, Error> {
+    if v > 0.0 && v < 1.0 {
+        Ok(v)
+    } else {
+        Err(Error::invalid(name, "strictly between 0 and 1", v))
+    }
+}
+
+/// Digest of everything a resumed run must share with the saved one.
+fn run_fingerprint(request: &RunRequest, simulation: &Simulation) -> Result<String, Error> {
+    let text = std::fs::read(&request.scene).map_err(Error::io(&request.scene))?;
+    let o = &simulation.options;
+    let settings = format!(
+        "{:?} {:?} {} {:?} {:e} {:?} {:e} {} {} {:e} {:?} {:?} {:e}",
+        simulation.model.dynamics,
+        simulation.scheme,
+        simulation.model.rotation,
+        o.solver.method,
+        o.tolerance,
+        o.solver.gmres.tolerance,
+        o.output_interval,
+        o.solver.gmres.restart,
+        o.solver.gmres.max_iterations,
+        simulation.scene().physics.stiffness,
+        request.formats,
+        simulation.far_field.used,
+        o.solver.accuracy
+    );
+    Ok(fingerprint(&[&text, settings.as_bytes()]))
+}
+
+/// A new run: refuses to overwrite one unless `force`.
+fn start(
+    request: &RunRequest,
+    simulation: &Simulation,
+) -> Result<(Progress, FrameFiles, f64), Error> {
+    let dir = &request.out;
+    let trajectory = dir.join("trajectory.csv");
+    if trajectory.exists() && !request.force {
+        return Err(Error::RunExists { dir: dir.clone() });
+    }
+    // A stale checkpoint must not outlive the run it belonged to.
+    let stale = Checkpoint::path(dir);
+    if stale.exists() {
+        std::fs::remove_file(&stale).map_err(Error::io(&stale))?;
+    }
+    let files = FrameFiles {
+        trajectory: AppendFile::create(&trajectory, TRAJECTORY_HEADER)?,
+        xyz: match request.formats.contains(&FrameFormat::Xyz) {
+            true => Some(AppendFile::create(&dir.join("trajectory.xyz"), "")?),
+            false => None,
+        },
+        vtk: match request.formats.contains(&FrameFormat::Vtk) {
+            true => Some(VtkSeries::create(dir, 0)?),
+            false => None,
+        },
+    };
+    Ok((simulation.start(), files, 0.0))
+}
+
+/// A resumed run: the checkpoint's progress, frame files cut back to it.
+fn resume(request: &RunRequest, digest: &str) -> Result<(Progress, FrameFiles, f64), Error> {
+    let dir = &request.out;
+    let checkpoint = Checkpoint::load(dir, digest)?;
+    let xyz = match checkpoint.xyz_bytes {
+        Some(length) => Some(AppendFile::reopen(&dir.join("trajectory.xyz"), length)?),
+        None => None,
+    };
+    let files = FrameFiles {
+        trajectory: AppendFile::reopen(&dir.join("trajectory.csv"), checkpoint.trajectory_bytes)?,
+        xyz,
+        vtk: match request.formats.contains(&FrameFormat::Vtk) {
+            true => Some(VtkSeries::create(dir, checkpoint.progress.next_frame)?),
+            false => None,
+        },
+    };
+    Ok((checkpoint.progress, files, checkpoint.wall_seconds))
+}
+
+fn write_frame(files: &mut FrameFiles, frame: &Frame, radius: &[f64]) -> Result<(), Error> {
+    write_csv_frame(&mut files.trajectory, frame)?;
+    if let Some(xyz) = &mut files.xyz {
+        write_xyz_frame(xyz, frame, radius)?;
+    }
+    if let Some(vtk) = &mut files.vtk {
+        vtk.write(frame, radius)?;
+    }
+    Ok(())
+}
+
+/// Writes `DIR/summary.json` and returns it as JSON.
+fn write_summary(dir: &Path, summary: &RunSummary) -> Result<serde_json::Value, Error> {
+    let path = dir.join("summary.json");
+    let value = serde_json::to_value(summary).expect("a summary always serialises");
+    let mut json = serde_json::to_vec_pretty(&value).expect("JSON always serialises");
+    json.push(b'\n');
+    std::fs::write(&path, json).map_err(Error::io(&path))?;
+    Ok(value)
+}
