@@ -31,6 +31,11 @@ pub enum Error {
         /// What it was.
         found: String,
     },
+    /// A solve's answer came out non-finite.
+    NonFinite {
+        /// What came out so (`"velocities"`, `"forces and torques"`).
+        quantity: &'static str,
+    },
     /// The far-field tree has no matrix for dense LU to factor.
     TreeWithLu,
     /// The integrator asked for does not integrate the scene's model.
@@ -93,6 +98,12 @@ impl fmt::Display for Error {
                 expected,
                 found,
             } => write!(f, "{name} must be {expected}, found {found}"),
+            Self::NonFinite { quantity } => write!(
+                f,
+                "the {quantity} came out non-finite (NaN or infinite): radii or distances beyond \
+                 what double precision resolves (a radius of 1e-110 cubed underflows to 0), or \
+                 coincident spheres; nothing was written"
+            ),
             Self::TreeWithLu => write!(
                 f,
                 "far_field = \"tree\" has no matrix to factor: use method = \"gmres\" with it"

@@ -6,6 +6,7 @@ use crate::error::Error;
 use crate::forces::{ContactStats, ExternalForces};
 use crate::operator::far_field::{FarFieldChoice, FarFieldReport, Operator};
 use crate::operator::{Blocks, DenseMobility, DirectMobility};
+use crate::particles::Particles;
 use crate::precondition::ResistancePreconditioner;
 use crate::scene::Scene;
 use crate::settings::{FarField, Method, SolverSettings};
@@ -78,46 +79,22 @@ pub struct Solution {
     pub stats: SolveStats,
 }
 
-/// Solves the scene's instant as `options` say, in the current rayon pool.
+/// Solves the scene's instant as `options` say, in the current rayon pool:
+/// the mobility problem with the scene's weights and contacts, or the
+/// resistance problem with its velocities.
 pub fn solve(scene: &Scene, options: &SolveOptions) -> Result<Solution, Error> {
     let blocks = Blocks::from_rotation(options.rotation);
     let n = scene.len();
-    let settings = &options.solver;
-    if settings.far_field == FarField::Tree && settings.method == Method::Lu {
-        return Err(Error::TreeWithLu);
-    }
     let dim = blocks.dim(n);
-    let mut stats = SolveStats::default();
     match options.problem {
         Problem::Mobility => {
             let mut loads = vec![0.0; dim];
             let (forces, ContactStats { pairs, max_overlap }) =
                 ExternalForces::of_scene(scene).at(&scene.particles);
             loads[..3 * n].copy_from_slice(&forces);
+            let (velocities, mut stats) =
+                apply_mobility(&scene.particles, blocks, &options.solver, &loads)?;
             (stats.contact_pairs, stats.max_overlap) = (pairs, max_overlap);
-            let mut velocities = vec![0.0; dim];
-            let start = Instant::now();
-            match settings.method {
-                Method::Gmres => {
-                    let (choice, op) =
-                        FarFieldChoice::choose(&scene.particles, blocks, settings, &[&loads]);
-                    let report = choice.report;
-                    stats.far_field = Some(report);
-                    stats.setup_seconds = start.elapsed().as_secs_f64();
-                    let start = Instant::now();
-                    op.apply(&loads, &mut velocities);
-                    stats.solve_seconds = start.elapsed().as_secs_f64();
-                }
-                Method::Lu => {
-                    lu::check_fits(DenseMobility::required_bytes(n, blocks))?;
-                    stats.far_field = Some(FarFieldReport::exact("dense matrix: exact pair sums"));
-                    let dense = DenseMobility::assemble(&scene.particles, blocks);
-                    stats.setup_seconds = start.elapsed().as_secs_f64();
-                    let start = Instant::now();
-                    dense.apply(&loads, &mut velocities);
-                    stats.solve_seconds = start.elapsed().as_secs_f64();
-                }
-            }
             Ok(Solution {
                 blocks,
                 velocities,
@@ -134,52 +111,8 @@ pub fn solve(scene: &Scene, options: &SolveOptions) -> Result<Solution, Error> {
                         .copy_from_slice(&scene.angular_velocity[k]);
                 }
             }
-            let mut loads = vec![0.0; dim];
-            let start = Instant::now();
-            let residual_op;
-            match settings.method {
-                Method::Gmres => {
-                    // GMRES multiplies arbitrary Krylov vectors, so the tree
-                    // is checked on a pseudo-random load as well.
-                    let arbitrary = pseudo_random(dim);
-                    let (choice, op) = FarFieldChoice::choose(
-                        &scene.particles,
-                        blocks,
-                        settings,
-                        &[&velocities, &arbitrary],
-                    );
-                    let report = choice.report;
-                    // Inexact products bound the residual GMRES can certify:
-                    // asking for less than the operator's own error would
-                    // only iterate on its noise.
-                    let mut gmres = settings.gmres.clone();
-                    if let Operator::Tree(_) = op {
-                        gmres.tolerance = gmres.tolerance.max(settings.accuracy);
-                    }
-                    stats.far_field = Some(report);
-                    let pre = ResistancePreconditioner::choose(&scene.particles, blocks);
-                    stats.preconditioner = pre.to_string();
-                    stats.setup_seconds = start.elapsed().as_secs_f64();
-                    let start = Instant::now();
-                    let info = solver::gmres(&op, &pre, &velocities, &mut loads, &gmres)?;
-                    stats.solve_seconds = start.elapsed().as_secs_f64();
-                    (stats.iterations, stats.cycles, stats.residual_history) =
-                        (info.iterations, info.cycles, info.history);
-                    residual_op = op;
-                }
-                Method::Lu => {
-                    lu::check_fits(DenseMobility::required_bytes(n, blocks))?;
-                    let dense = DenseMobility::assemble(&scene.particles, blocks);
-                    stats.setup_seconds = start.elapsed().as_secs_f64();
-                    let start = Instant::now();
-                    let factors = solver::DenseLu::factor(dense.into_column_major(), dim)?;
-                    loads = factors.solve(&velocities);
-                    stats.solve_seconds = start.elapsed().as_secs_f64();
-                    stats.far_field = Some(FarFieldReport::exact("dense matrix: exact pair sums"));
-                    residual_op = Operator::Direct(DirectMobility::new(&scene.particles, blocks));
-                }
-            }
-            stats.residual = solver::relative_residual(&residual_op, &loads, &velocities);
+            let (loads, stats) =
+                solve_resistance(&scene.particles, blocks, &options.solver, &velocities)?;
             Ok(Solution {
                 blocks,
                 velocities,
@@ -187,6 +120,119 @@ pub fn solve(scene: &Scene, options: &SolveOptions) -> Result<Solution, Error> {
                 stats,
             })
         }
+    }
+}
+
+/// The mobility problem `U = M F` of the spheres `p` for the generalised
+/// loads `loads` (forces, then torques with rotation; the layout of
+/// [`crate::operator`]), as `settings` say: one product of the direct sum
+/// or the tree, or of the dense matrix for [`Method::Lu`].
+pub fn apply_mobility(
+    p: &Particles,
+    blocks: Blocks,
+    settings: &SolverSettings,
+    loads: &[f64],
+) -> Result<(Vec<f64>, SolveStats), Error> {
+    refuse_tree_with_lu(settings)?;
+    let n = p.len();
+    let mut stats = SolveStats::default();
+    let mut velocities = vec![0.0; blocks.dim(n)];
+    let start = Instant::now();
+    match settings.method {
+        Method::Gmres => {
+            let (choice, op) = FarFieldChoice::choose(p, blocks, settings, &[loads]);
+            stats.far_field = Some(choice.report);
+            stats.setup_seconds = start.elapsed().as_secs_f64();
+            let start = Instant::now();
+            op.apply(loads, &mut velocities);
+            stats.solve_seconds = start.elapsed().as_secs_f64();
+        }
+        Method::Lu => {
+            lu::check_fits(DenseMobility::required_bytes(n, blocks))?;
+            stats.far_field = Some(FarFieldReport::exact("dense matrix: exact pair sums"));
+            let dense = DenseMobility::assemble(p, blocks);
+            stats.setup_seconds = start.elapsed().as_secs_f64();
+            let start = Instant::now();
+            dense.apply(loads, &mut velocities);
+            stats.solve_seconds = start.elapsed().as_secs_f64();
+        }
+    }
+    require_finite(&velocities, "velocities")?;
+    Ok((velocities, stats))
+}
+
+/// The resistance problem `M F = U` of the spheres `p` for the generalised
+/// velocities `velocities`: the forces and torques on the fluid, by GMRES
+/// (right-preconditioned, [`ResistancePreconditioner`]) on the direct sum
+/// or the tree, or by dense LU. The stats carry the true relative residual.
+pub fn solve_resistance(
+    p: &Particles,
+    blocks: Blocks,
+    settings: &SolverSettings,
+    velocities: &[f64],
+) -> Result<(Vec<f64>, SolveStats), Error> {
+    refuse_tree_with_lu(settings)?;
+    let n = p.len();
+    let dim = blocks.dim(n);
+    let mut stats = SolveStats::default();
+    let mut loads = vec![0.0; dim];
+    let start = Instant::now();
+    let residual_op;
+    match settings.method {
+        Method::Gmres => {
+            // GMRES multiplies arbitrary Krylov vectors, so the tree is
+            // checked on a pseudo-random load as well.
+            let arbitrary = pseudo_random(dim);
+            let (choice, op) =
+                FarFieldChoice::choose(p, blocks, settings, &[velocities, &arbitrary]);
+            // Inexact products bound the residual GMRES can certify: asking
+            // for less than the operator's own error would only iterate on
+            // its noise.
+            let mut gmres = settings.gmres.clone();
+            if let Operator::Tree(_) = op {
+                gmres.tolerance = gmres.tolerance.max(settings.accuracy);
+            }
+            stats.far_field = Some(choice.report);
+            let pre = ResistancePreconditioner::choose(p, blocks);
+            stats.preconditioner = pre.to_string();
+            stats.setup_seconds = start.elapsed().as_secs_f64();
+            let start = Instant::now();
+            let info = solver::gmres(&op, &pre, velocities, &mut loads, &gmres)?;
+            stats.solve_seconds = start.elapsed().as_secs_f64();
+            (stats.iterations, stats.cycles, stats.residual_history) =
+                (info.iterations, info.cycles, info.history);
+            residual_op = op;
+        }
+        Method::Lu => {
+            lu::check_fits(DenseMobility::required_bytes(n, blocks))?;
+            let dense = DenseMobility::assemble(p, blocks);
+            stats.setup_seconds = start.elapsed().as_secs_f64();
+            let start = Instant::now();
+            let factors = solver::DenseLu::factor(dense.into_column_major(), dim)?;
+            loads = factors.solve(velocities);
+            stats.solve_seconds = start.elapsed().as_secs_f64();
+            stats.far_field = Some(FarFieldReport::exact("dense matrix: exact pair sums"));
+            residual_op = Operator::Direct(DirectMobility::new(p, blocks));
+        }
+    }
+    require_finite(&loads, "forces and torques")?;
+    stats.residual = solver::relative_residual(&residual_op, &loads, velocities);
+    Ok((loads, stats))
+}
+
+fn refuse_tree_with_lu(settings: &SolverSettings) -> Result<(), Error> {
+    if settings.far_field == FarField::Tree && settings.method == Method::Lu {
+        return Err(Error::TreeWithLu);
+    }
+    Ok(())
+}
+
+/// Refuses an answer with a NaN or an infinity in it: printed, it would
+/// look like a result.
+fn require_finite(v: &[f64], quantity: &'static str) -> Result<(), Error> {
+    match v.iter().all(|x| x.is_finite()) {
+        true => Ok(()),
+        false => Err(Error::NonFinite { quantity }),
     }
 }
 

@@ -1,0 +1,46 @@
+"""Reading a run directory's trajectory.csv into numpy arrays."""
+
+import os
+
+import numpy as np
+
+#: The fixed header of DIR/trajectory.csv (docs/SCENES.md, "sediment run").
+HEADER = "t,id,x,y,z,vx,vy,vz,wx,wy,wz"
+
+
+def load_trajectory(out):
+    """The frames of the run in directory ``out`` (or of the trajectory CSV
+    ``out`` itself) as a dict of numpy arrays:
+
+    - ``t``: ``(F,)`` frame times;
+    - ``ids``: ``(N,)`` sphere ids (0 to N - 1, in scene order);
+    - ``positions``, ``velocities``, ``angular_velocities``: ``(F, N, 3)``.
+
+    Only whole frames are returned, so a run that is still writing (or was
+    stopped mid-frame) can be read at any time.
+    """
+    path = os.fspath(out)
+    if os.path.isdir(path):
+        path = os.path.join(path, "trajectory.csv")
+    with open(path, encoding="utf-8") as f:
+        header = f.readline().strip()
+        if not header.startswith(HEADER):
+            raise ValueError(
+                f"out: {path} is not a sediment trajectory (header {header!r}, "
+                f"expected {HEADER!r})"
+            )
+        rows = [line for line in f if line.endswith("\n")]
+    table = np.loadtxt(rows, delimiter=",", ndmin=2, usecols=range(11)) if rows else np.empty((0, 11))
+    ids = table[:, 1].astype(np.int64)
+    n = int(ids.max()) + 1 if len(ids) else 0
+    frames = len(table) // n if n else 0
+    table = table[: frames * n].reshape(frames, n, 11)
+    if frames and not np.array_equal(table[:, :, 1], np.broadcast_to(np.arange(n), (frames, n))):
+        raise ValueError(f"out: {path} does not list every sphere once per frame, in id order")
+    return {
+        "t": table[:, 0, 0].copy(),
+        "ids": np.arange(n),
+        "positions": table[:, :, 2:5].copy(),
+        "velocities": table[:, :, 5:8].copy(),
+        "angular_velocities": table[:, :, 8:11].copy(),
+    }
