@@ -337,3 +337,92 @@ mod fuzz {
         }
     }
 }
+
+/// A scene file and a sphere file side by side in a fresh directory.
+fn scene_with_file(name: &str, csv: &str, extra: &str) -> (std::path::PathBuf, Result<Scene, SceneError>) {
+    let dir = std::env::temp_dir().join(format!("sediment-from-file-{name}-{}", std::process::id()));
+    std::fs::create_dir_all(dir.join("data")).unwrap();
+    std::fs::write(dir.join("data/cloud.csv"), csv).unwrap();
+    let scene = dir.join("scene.toml");
+    std::fs::write(
+        &scene,
+        format!("[[particle]]\nposition = [0.0, 0.0, -50.0]\n{extra}[[from_file]]\npath = \"data/cloud.csv\"\n"),
+    )
+    .unwrap();
+    let result = Scene::load(&scene);
+    (dir, result)
+}
+
+#[test]
+fn from_file_reads_spheres_after_the_inline_ones_relative_to_the_scene() {
+    let (_, s) = scene_with_file(
+        "ok",
+        "z,x,y,radius,vz,density_ratio\n0,0,0,2.0,-1.5,3.0\n10,0,0,1.0,0,1.2\n\n",
+        "",
+    );
+    let s = s.unwrap();
+    assert_eq!(s.len(), 3);
+    // Columns in any order; ids after the inline particle, in row order.
+    assert_eq!((s.particles.z[1], s.particles.z[2]), (0.0, 10.0));
+    assert_eq!((s.particles.radius[1], s.density_ratio[1]), (2.0, 3.0));
+    assert_eq!(s.velocity[1], [0.0, 0.0, -1.5]);
+    // Absent columns take the inline defaults: radius 1, the fluid's ratio.
+    let (_, s) = scene_with_file("defaults", "x,y,z\n5,0,0\n", "");
+    let s = s.unwrap();
+    assert_eq!((s.particles.radius[1], s.density_ratio[1]), (1.0, 1.2));
+    assert_eq!(s.angular_velocity[1], [0.0; 3]);
+}
+
+#[test]
+fn from_file_errors_name_the_csv_file_line_column_and_key() {
+    let cases = [
+        ("x,y,z,radius\n0,0,0,1\n5,0,0,-2\n", (3, 7), "from_file[0].radius", "> 0"),
+        ("x,y,z\n0,0,zero\n", (2, 5), "from_file[0].z", "expected a number"),
+        ("x,y,z\n0,0,inf\n", (2, 5), "from_file[0].z", "finite"),
+        ("x,y,z,colour\n0,0,0,red\n", (1, 7), "from_file[0].colour", "unknown column"),
+        ("x,y\n0,0\n", (1, 1), "from_file[0].z", "no `z` column"),
+        ("x,y,z\n0,0\n", (2, 1), "from_file[0].path", "2 values in a row"),
+        ("x,y,z\n", (2, 1), "from_file[0].path", "no spheres"),
+        ("x,y,z\n0,0,0\n1,0,0\n", (2, 1), "from_file[0]", "overlap at the start"),
+    ];
+    for (csv, position, key, words) in cases {
+        let (dir, result) = scene_with_file("bad", csv, "");
+        let e = result.expect_err(csv);
+        assert_eq!(e.path, dir.join("data/cloud.csv"), "{csv}: {e}");
+        assert_eq!(e.position, Some(position), "{csv}: {e}");
+        assert_eq!(e.key.as_deref(), Some(key), "{csv}: {e}");
+        assert!(e.message.contains(words), "{csv}: {e}");
+    }
+}
+
+#[test]
+fn from_file_a_missing_file_is_named_with_its_key() {
+    let dir = std::env::temp_dir().join(format!("sediment-from-file-missing-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let scene = dir.join("scene.toml");
+    std::fs::write(&scene, "[[from_file]]\npath = \"nowhere.csv\"\n").unwrap();
+    let e = Scene::load(&scene).unwrap_err();
+    assert_eq!(e.path, dir.join("nowhere.csv"));
+    assert_eq!(e.key.as_deref(), Some("from_file[0].path"));
+    assert!(e.message.contains("cannot read"), "{e}");
+}
+
+/// Reliability 2, finding 2: with a reference sphere lighter than the fluid
+/// (γ_ref < 1) the weight once divided by γ_ref − 1 < 0 and reversed
+/// gravity. The unit is |γ_ref − 1| (docs/MODEL.md §2): heavy spheres sink,
+/// light ones rise, whatever the reference.
+#[test]
+fn a_reference_lighter_than_the_fluid_keeps_heavy_spheres_sinking() {
+    let s = parse(
+        "[fluid]\ndensity_ratio = 0.5\n\
+         [[particle]]\nposition = [0.0, 0.0, 0.0]\ndensity_ratio = 2.0\n\
+         [[particle]]\nposition = [100.0, 0.0, 0.0]\n",
+    )
+    .unwrap();
+    // −a³ (γ − 1)/|γ_ref − 1|: −1/0.5 = −2 for the heavy sphere, +1 for the
+    // reference sphere, which rises at one unit speed.
+    assert_eq!(s.weights(), vec![0.0, 0.0, -2.0, 0.0, 0.0, 1.0]);
+    let solution =
+        sediment::problem::solve(&s, &sediment::problem::SolveOptions::from_scene(&s)).unwrap();
+    assert!(solution.velocities[2] < -1.99 && solution.velocities[5] > 0.99);
+}

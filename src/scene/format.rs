@@ -21,6 +21,16 @@ pub struct RawScene {
     pub lattice: Vec<Spanned<RawLattice>>,
     #[serde(default)]
     pub cloud: Vec<Spanned<RawCloud>>,
+    #[serde(default)]
+    pub from_file: Vec<Spanned<RawFromFile>>,
+}
+
+/// `[[from_file]]`: spheres read from a CSV file.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawFromFile {
+    /// The file, relative to the scene file's directory.
+    pub path: Spanned<String>,
 }
 
 #[derive(Deserialize)]

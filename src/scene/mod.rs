@@ -4,6 +4,7 @@
 
 mod error;
 mod format;
+mod from_file;
 mod generate;
 mod validate;
 

@@ -2,7 +2,8 @@
 //! overlap check, each failure naming the file, line and key.
 
 use super::error::{SceneError, Source};
-use super::format::{Inertia, RawCloud, RawLattice, RawScene};
+use super::format::{Inertia, RawCloud, RawFromFile, RawLattice, RawScene};
+use super::from_file;
 use super::generate;
 use super::{
     DEFAULT_RUN_TOLERANCE, DEFAULT_STIFFNESS, Fluid, Integrator, Physics, RunSettings, Scene,
@@ -11,6 +12,7 @@ use super::{
 use crate::neighbors::overlapping_pairs;
 use crate::particles::Particles;
 use std::ops::Range;
+use std::path::PathBuf;
 use toml::Spanned;
 
 /// Spheres that touch to within this relative gap are not an overlap:
@@ -22,8 +24,11 @@ type Result<T> = std::result::Result<T, SceneError>;
 
 /// Where a sphere came from, for errors about it.
 struct Origin {
+    /// Its table in the scene file.
     span: Range<usize>,
     key: String,
+    /// The file and line of a sphere read by `[[from_file]]`.
+    row: Option<(PathBuf, usize)>,
 }
 
 /// Spheres collected so far, in id order.
@@ -181,6 +186,7 @@ pub fn parse(src: Source<'_>) -> Result<Scene> {
             Origin {
                 span: raw.position.span(),
                 key: format!("{key}.position"),
+                row: None,
             },
         );
     }
@@ -197,12 +203,16 @@ pub fn parse(src: Source<'_>) -> Result<Scene> {
             &mut spheres,
         )?;
     }
+    for (k, f) in raw.from_file.iter().enumerate() {
+        rows_of_file(&c, k, f, fluid.density_ratio, &mut spheres)?;
+    }
     if spheres.particles.is_empty() {
         return Err(SceneError {
             path: c.src.path.to_path_buf(),
             position: Some((1, 1)),
             key: None,
-            message: "the scene has no spheres: add a [[particle]], [[lattice]] or [[cloud]]"
+            message: "the scene has no spheres: add a [[particle]], [[lattice]], [[cloud]] or \
+                      [[from_file]]"
                 .into(),
         });
     }
@@ -362,6 +372,7 @@ fn lattice(
             Origin {
                 span: l.span(),
                 key: key.clone(),
+                row: None,
             },
         );
     }
@@ -448,6 +459,39 @@ fn cloud(
             Origin {
                 span: cl.span(),
                 key: key.clone(),
+                row: None,
+            },
+        );
+    }
+    Ok(())
+}
+
+fn rows_of_file(
+    c: &Checker,
+    k: usize,
+    f: &Spanned<RawFromFile>,
+    gamma_ref: f64,
+    spheres: &mut Spheres,
+) -> Result<()> {
+    let key = format!("from_file[{k}]");
+    let raw = f.get_ref();
+    let relative = raw.path.get_ref();
+    if relative.is_empty() {
+        return Err(c.err(raw.path.span(), &format!("{key}.path"), "expected a file name, found \"\""));
+    }
+    let path = from_file::resolve(c.src.path, relative);
+    let room = MAX_SPHERES.saturating_sub(spheres.particles.len() as u64);
+    for row in from_file::read(&path, &key, gamma_ref, room)? {
+        spheres.push(
+            row.centre,
+            row.radius,
+            row.density_ratio,
+            row.velocity,
+            row.angular_velocity,
+            Origin {
+                span: f.span(),
+                key: key.clone(),
+                row: Some((path.clone(), row.line)),
             },
         );
     }
@@ -468,16 +512,21 @@ fn reject_overlaps(c: &Checker, spheres: &Spheres) -> Result<()> {
     } else {
         format!(" (from `{}`)", oj.key)
     };
-    Err(c.err(
-        oi.span.clone(),
-        &oi.key,
-        format!(
-            "spheres {} and {}{other} overlap at the start: centre distance {} < {} (sum of radii); \
-             move them apart, or set [physics] allow_overlap = true",
-            o.i,
-            o.j,
-            o.distance,
-            a[o.i] + a[o.j]
-        ),
-    ))
+    let message = format!(
+        "spheres {} and {}{other} overlap at the start: centre distance {} < {} (sum of radii); \
+         move them apart, or set [physics] allow_overlap = true",
+        o.i,
+        o.j,
+        o.distance,
+        a[o.i] + a[o.j]
+    );
+    match &oi.row {
+        Some((path, line)) => Err(SceneError {
+            path: path.clone(),
+            position: Some((*line, 1)),
+            key: Some(oi.key.clone()),
+            message,
+        }),
+        None => Err(c.err(oi.span.clone(), &oi.key, message)),
+    }
 }
