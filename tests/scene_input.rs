@@ -424,5 +424,9 @@ fn a_reference_lighter_than_the_fluid_keeps_heavy_spheres_sinking() {
     assert_eq!(s.weights(), vec![0.0, 0.0, -2.0, 0.0, 0.0, 1.0]);
     let solution =
         sediment::problem::solve(&s, &sediment::problem::SolveOptions::from_scene(&s)).unwrap();
-    assert!(solution.velocities[2] < -1.99 && solution.velocities[5] > 0.99);
+    // Each alone would move at its weight; 100 radii apart, the other's
+    // flow adds at most 3/(4·100) ≈ 0.0075 per unit of its weight.
+    let (heavy, light) = (solution.velocities[2], solution.velocities[5]);
+    assert!((heavy + 2.0).abs() < 0.0075 * 1.01, "{heavy}");
+    assert!((light - 1.0).abs() < 0.0075 * 2.0 * 1.01, "{light}");
 }
