@@ -1,5 +1,5 @@
 //! The `sediment` program: the command line over the library, the benchmark
-//! report and the plots (docs/SCENES.md, "Command line").
+//! report and the plots (docs/SCENES.md).
 
 mod benchmark;
 mod cli;

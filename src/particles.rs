@@ -2,7 +2,7 @@
 
 use nalgebra::Vector3;
 
-/// Centres and radii of N spheres, in scene units (PHYSICS.md §2).
+/// Centres and radii of N spheres, in scene units (docs/MODEL.md §2).
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Particles {
     pub x: Vec<f64>,

@@ -2,7 +2,7 @@
 //!
 //! * [`self_resistance`]: the inverse self mobility, `a` for force rows and
 //!   `4a³/3` for torque rows. It scales the system exactly as the thesis's T̃
-//!   is scaled (PHYSICS.md §4), so that every diagonal block is the identity.
+//!   is scaled (docs/MODEL.md §4), so that every diagonal block is the identity.
 //! * [`TwoLevel`]: the same, plus a coarse correction on the translations of
 //!   small groups of neighbouring spheres. The mobility's large eigenvalues
 //!   belong to smooth, collective force distributions (a group of spheres

@@ -1,4 +1,4 @@
-//! The two linear problems of one instant (PHYSICS.md §4): the mobility
+//! The two linear problems of one instant (docs/MODEL.md §4): the mobility
 //! problem `U = M F` (one product) and the resistance problem `M F = U`
 //! (a solve by GMRES or dense LU).
 

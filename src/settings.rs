@@ -17,8 +17,7 @@ pub enum Method {
     Lu,
 }
 
-/// `[solver] far_field`: how the mobility is applied (docs/MODEL.md, "Far
-/// field").
+/// `[solver] far_field`: how the mobility is applied (docs/MODEL.md §8).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize, Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum FarField {

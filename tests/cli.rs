@@ -1,4 +1,4 @@
-//! The command line as scripts use it (INTERFACE.md): `sediment solve`.
+//! The command line as scripts use it (docs/SCENES.md): `sediment solve`.
 
 use std::path::PathBuf;
 use std::process::{Command, Output};
@@ -47,7 +47,7 @@ fn solve_writes_the_fixed_header_and_one_row_per_sphere() {
     );
     let r = rows(&text);
     assert_eq!(r.len(), 2);
-    // The tilted pair of PHYSICS.md §9 at r = 4, θ = 45°: vz = −1.27734375
+    // The tilted pair of docs/MODEL.md §9 at r = 4, θ = 45°: vz = −1.27734375
     // exactly (a short sum of dyadic fractions), ω = 3 sin θ/(4r²).
     for row in &r {
         assert!((row[7] + 1.27734375).abs() < 1e-14);
@@ -250,7 +250,7 @@ fn flow_field_of_one_sphere_is_the_rpy_field_of_its_weight() {
             .unwrap_or_else(|| panic!("no sample at ({x}, {z})"))[4]
     };
     // F = −ẑ: along the force u_z = −(3/(2r) − 1/(2r³)), across it
-    // −(3/(4r) + 1/(4r³)) (PHYSICS.md §3 with a point target); a handful of
+    // −(3/(4r) + 1/(4r³)) (docs/MODEL.md §3 with a point target); a handful of
     // roundings of O(1) terms, so 1e-14.
     assert!((at(0.0, -2.0) + 0.75 - 1.0 / 16.0).abs() < 1e-14);
     assert!((at(2.0, 0.0) + 0.375 + 1.0 / 32.0).abs() < 1e-14);

@@ -1,4 +1,4 @@
-//! `sediment run` as scripts use it (INTERFACE.md): the trajectory and
+//! `sediment run` as scripts use it (docs/SCENES.md): the trajectory and
 //! summary files, refusal to overwrite, resume after a shorter run and
 //! after Ctrl-C, a blow-up that keeps its frames, extra frame formats.
 

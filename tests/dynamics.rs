@@ -1,4 +1,4 @@
-//! Time integration against the thesis's observations (PHYSICS.md §9, thesis
+//! Time integration against the thesis's observations (docs/MODEL.md §9, thesis
 //! §4) and against exact solutions, and the guarantees of a run: resume
 //! repeats an uninterrupted run bit for bit.
 
@@ -145,7 +145,7 @@ fn pair_at_45_degrees_keeps_its_separation_and_tilts_3_67_degrees() {
         assert!((distance(frame.x[0], frame.x[1]) - 4.0).abs() < 1e-12);
         let v = frame.v[0];
         let tilt = (v[0] / v[2]).atan().to_degrees().abs();
-        // PHYSICS.md §9 gives 3.67° (rounded to two decimals).
+        // docs/MODEL.md §9 gives 3.67° (rounded to two decimals).
         assert!((tilt - 3.67).abs() < 0.005, "tilt {tilt}");
         // Rotation sense of §9: |ω| = 3 sin θ / (4 r²) to the RPY far form's
         // accuracy at r = 4 (the exact two-sphere value differs at O(r⁻⁴)).

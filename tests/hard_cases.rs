@@ -96,7 +96,7 @@ fn inertial_pair(st: f64, t_end: f64) -> Vec<f64> {
 
 #[test]
 fn inertial_runs_stay_finite_and_settle_for_stokes_numbers_from_1e_6_to_10() {
-    // A vertical pair at l = 4 settles at 1 + 3/(2·4) − 1/4³ (PHYSICS.md §9).
+    // A vertical pair at l = 4 settles at 1 + 3/(2·4) − 1/4³ (docs/MODEL.md §9).
     let terminal = 1.0 + 3.0 / 8.0 - 1.0 / 64.0;
     for st in [1e-6, 1e-3, 1e-1, 1.0, 10.0] {
         // Long enough for e^{−t/St} to vanish: 30 Stokes times, and at least 1.

@@ -1,5 +1,5 @@
 //! Physics identities of the RPY kernel and the grand mobility
-//! (PHYSICS.md §3, §9; PHYSICS-overlap.md).
+//! (docs/MODEL.md §3, §9; docs/MODEL.md §3.1).
 
 mod common;
 
@@ -29,7 +29,7 @@ fn pair_at(r: f64, theta: f64) -> Particles {
     ])
 }
 
-/// The analytic table of PHYSICS.md §9. Each value is a few roundings of O(1)
+/// The analytic table of docs/MODEL.md §9. Each value is a few roundings of O(1)
 /// numbers on both sides, so agreement to 1e-14 (≈ 50 ulp) is "to rounding".
 const ROUNDING: f64 = 1e-14;
 
@@ -85,7 +85,7 @@ fn touching_pair_values_of_the_table() {
 fn inclined_pair_tilts_by_3_67_degrees() {
     let u = settle(&pair_at(4.0, 45f64.to_radians()));
     let tilt = (u[0].abs() / u[2].abs()).atan().to_degrees();
-    // PHYSICS.md §9 gives 3.67° (thesis: "about 3.7°"); the exact value is
+    // docs/MODEL.md §9 gives 3.67° (thesis: "about 3.7°"); the exact value is
     // 3.6696°, so ±0.005° pins the second decimal.
     assert!((tilt - 3.67).abs() < 0.005, "tilt {tilt}");
     // The pair drifts along its line of centres, downwards: towards −x for a
@@ -167,7 +167,7 @@ fn pair_chooses_the_regime_by_distance() {
 
 #[test]
 fn overlap_documented_eigenvalues() {
-    // PHYSICS-overlap.md: the lowest eigenvalue of the equal-pair
+    // docs/MODEL.md §3.1: the lowest eigenvalue of the equal-pair
     // translational mobility (× a) is 0.1875 at r = a and stays positive as
     // r → 0 (at r = 0 exactly the two spheres coincide and it is 0); the far
     // form would give −0.25 at r = a.

@@ -1,5 +1,5 @@
 //! Scene files: ids, defaults, generators, and every malformed input named
-//! by file, line and key (INTERFACE.md).
+//! by file, line and key (docs/SCENES.md).
 
 use sediment::scene::{FarField, Inertia, Method, Scene, SceneError};
 use std::path::Path;

@@ -1,4 +1,4 @@
-//! The Barnes–Hut operator against the exact direct sum (PHYSICS.md §8):
+//! The Barnes–Hut operator against the exact direct sum (docs/MODEL.md §8):
 //! exact when nothing is expanded, converging as θ → 0, within the asked
 //! accuracy on uniform, clustered, polydisperse and planar clouds, with and
 //! without rotation, translation invariant, and independent of threads.

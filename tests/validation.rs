@@ -86,7 +86,7 @@ fn side_by_side_series_has_converged_where_it_is_tabulated() {
 #[test]
 fn pair_at_45_degrees_and_distance_4_tilts_3_67_degrees() {
     let p = pair(4.0, 45.0).unwrap();
-    // PHYSICS.md §9 gives 3.67° to two decimals.
+    // docs/MODEL.md §9 gives 3.67° to two decimals.
     assert!((p.tilt - 3.67).abs() < 0.005, "{}", p.tilt);
     // and the analytic speeds of §9 to rounding.
     let (r, c2) = (4.0f64, 0.5f64);

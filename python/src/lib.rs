@@ -321,7 +321,7 @@ impl Mobility {
     }
 
     /// The grand mobility as a dense `(3N, 3N)` or `(6N, 6N)` matrix,
-    /// forces then torques (docs/MODEL.md, "Mobility").
+    /// forces then torques (docs/MODEL.md §3).
     fn dense<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
         let (p, blocks) = (&self.particles, self.blocks);
         let dim = blocks.dim(p.len());

@@ -106,7 +106,7 @@ def test_resistance_by_gmres_and_lu_agree_with_numpy(cloud):
 
 def test_two_spheres_side_by_side_fall_faster_than_one():
     # RPY for two unit spheres 4 apart broadside: 1 + 3/(4·4) + 1/(2·4³)
-    # = 1.1953125 exactly (docs/MODEL.md, "Mobility").
+    # = 1.1953125 exactly (docs/MODEL.md §3).
     m = sediment.Mobility([[0.0, 0.0, 0.0], [4.0, 0.0, 0.0]])
     U = m.apply([[0.0, 0.0, -1.0], [0.0, 0.0, -1.0]])
     assert U.shape == (2, 3)

@@ -6,7 +6,7 @@ Reads a JSON request on stdin:
    "fmm": [{"positions": "file", "forces": "file"}, ...]}
 and prints one JSON object: scipy's LU (`scipy.linalg.lu_factor`) on an n x n
 diagonally dominant pseudo-random matrix; a vectorised numpy direct sum of
-the RPY mobility of unit spheres (PHYSICS.md section 3, far form,
+the RPY mobility of unit spheres (docs/MODEL.md section 3, far form,
 translation only) for each cloud, whose velocities it writes to "out" so that
 the caller can check them against its own; and, where fmm3dpy is installed,
 FMM3D's Stokes FMM (`stfmm3d`, eps = 1e-3, Stokeslets only) on each "fmm"

@@ -3,7 +3,7 @@
 //!
 //! Outside the spheres the field is the RPY field of each sphere's force,
 //! `u(x) = Σ_j [¾ (I/r + r rᵀ/r³) + ¼ a_j² (I/r³ − 3 r rᵀ/r⁵)] F_j`,
-//! `r = x − x_j` (PHYSICS.md §3 with a point target: at a sphere's surface
+//! `r = x − x_j` (docs/MODEL.md §3 with a point target: at a sphere's surface
 //! it equals that sphere's own velocity `F_j/a_j` when it is alone); inside
 //! a sphere the fluid moves with it. The spheres are torque-free, so their
 //! rotation adds no disturbance at this order.
@@ -33,7 +33,7 @@ pub enum Frame {
 
 #[derive(Args)]
 pub struct FlowArgs {
-    /// Scene file (TOML, INTERFACE.md).
+    /// Scene file (TOML, docs/SCENES.md).
     scene: PathBuf,
     /// The plot: PNG if the name ends in .png, SVG otherwise.
     #[arg(long)]

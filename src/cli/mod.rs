@@ -1,4 +1,4 @@
-//! The command line (docs/SCENES.md, "Command line"): argument parsing and
+//! The command line (docs/SCENES.md): argument parsing and
 //! the commands, each a thin layer over the library.
 
 mod bench;

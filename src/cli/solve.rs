@@ -1,4 +1,4 @@
-//! `sediment solve SCENE`: one instant (INTERFACE.md).
+//! `sediment solve SCENE`: one instant (docs/SCENES.md).
 
 use super::{FAR_FIELDS, METHODS, choice, with_threads};
 use clap::Args;
@@ -12,7 +12,7 @@ use std::path::{Path, PathBuf};
 
 #[derive(Args)]
 pub struct SolveArgs {
-    /// Scene file (TOML, INTERFACE.md).
+    /// Scene file (TOML, docs/SCENES.md).
     scene: PathBuf,
     /// mobility: velocities from forces; resistance: forces from velocities.
     #[arg(long, value_parser = choice::<Problem>(&["mobility", "resistance"]), default_value = "mobility")]

@@ -1,11 +1,11 @@
-//! Time integrators (PHYSICS.md §6), each a single step of a given size with
+//! Time integrators (docs/MODEL.md §6), each a single step of a given size with
 //! an error estimate; [`Controller`] turns estimates into step sizes.
 //!
 //! * Dormand–Prince 5(4) (Dormand & Prince 1980; Hairer, Nørsett & Wanner,
 //!   *Solving ODEs I*, §II.5): the default for the overdamped model.
 //! * Runge–Kutta–Gill 4 with step doubling (thesis §3.3.1–3.3.2; Press et
 //!   al., *Numerical Recipes* §16.2): kept to reproduce the thesis.
-//! * Implicit drag (PHYSICS.md §5), extrapolated to fourth order: the
+//! * Implicit drag (docs/MODEL.md §5), extrapolated to fourth order: the
 //!   inertial model, stable for steps far larger than the Stokes number.
 
 use super::system::{System, WorkStats};
@@ -29,7 +29,7 @@ pub enum Scheme {
 
 impl Scheme {
     /// Exponents of the step-size controller: `h ← h · S · err^(−e)`, growing
-    /// and shrinking (1/(order + 1) of the error estimate, PHYSICS.md §6
+    /// and shrinking (1/(order + 1) of the error estimate, docs/MODEL.md §6
     /// for the thesis's 0.20 / 0.25).
     fn exponents(self) -> (f64, f64) {
         match self {
@@ -267,7 +267,7 @@ impl FrozenMobility {
 }
 
 /// `A v = v + M (S v) / h`, the matrix of the implicit drag step
-/// (PHYSICS.md §5), applied matrix-free.
+/// (docs/MODEL.md §5), applied matrix-free.
 struct ImplicitDragOperator<'a> {
     mobility: &'a Operator,
     /// `S / h`: Stokes numbers (and rotational inertias) over the step.
@@ -309,7 +309,7 @@ pub struct InertialParams<'a> {
     pub gmres: &'a GmresParams,
 }
 
-/// One implicit-drag step (PHYSICS.md §5) of size `h`, the mobility frozen at
+/// One implicit-drag step (docs/MODEL.md §5) of size `h`, the mobility frozen at
 /// the step's start: `(I + M S/h) V⁺ = M (F_ext + S V/h)`, `x⁺ = x + h V⁺`.
 /// Written for the change `δ = V⁺ − V`, the system is
 /// `(I + M S/h) δ = U − V` with `U = M F_ext` the overdamped velocity, whose

@@ -1,4 +1,4 @@
-//! Which physics a scene needs (PHYSICS.md §5), decided once and reported.
+//! Which physics a scene needs (docs/MODEL.md §5), decided once and reported.
 
 use crate::scene::{Inertia, Scene};
 use serde::Serialize;
@@ -6,7 +6,7 @@ use serde::Serialize;
 /// `inertia = "auto"` takes the overdamped model when every sphere's Stokes
 /// number is below this: the inertial results then differ from the
 /// overdamped ones by O(St) < 1%, below the RPY approximation's own error
-/// at contact (PHYSICS.md §5).
+/// at contact (docs/MODEL.md §5).
 pub const AUTO_STOKES_THRESHOLD: f64 = 1e-2;
 
 /// The dynamics chosen for a run.
@@ -33,7 +33,7 @@ pub struct Model {
 
 /// Translational Stokes number of every sphere (velocity relaxation time in
 /// time units, mass plus added mass): `St_k = a_k³ (γ_k + ½) Re / 9`
-/// (PHYSICS.md §2, which writes it as `St · a_k³ (γ_k + ½)/(γ_ref + ½)`).
+/// (docs/MODEL.md §2, which writes it as `St · a_k³ (γ_k + ½)/(γ_ref + ½)`).
 pub fn stokes_numbers(scene: &Scene) -> Vec<f64> {
     let re = scene.fluid.reynolds;
     scene
@@ -46,7 +46,7 @@ pub fn stokes_numbers(scene: &Scene) -> Vec<f64> {
 }
 
 /// Rotational inertia of every sphere in scene units:
-/// `J_k = (2/5) γ_k a_k⁵ Re / 9` (no added moment of inertia; PHYSICS.md §2).
+/// `J_k = (2/5) γ_k a_k⁵ Re / 9` (no added moment of inertia; docs/MODEL.md §2).
 pub fn rotational_inertia(scene: &Scene) -> Vec<f64> {
     let re = scene.fluid.reynolds;
     scene

@@ -1,5 +1,5 @@
 //! The time loop: adaptive steps of the chosen integrator from output frame
-//! to output frame (PHYSICS.md §5–§6), with the checks that stop a run that
+//! to output frame (docs/MODEL.md §5–§6), with the checks that stop a run that
 //! blows up.
 //!
 //! The loop is a pure function of its [`Progress`] (time, proposed step,
@@ -142,7 +142,7 @@ pub struct Simulation<'a> {
     pub far_field: FarFieldReport,
     blocks: Blocks,
     /// Diagonal inertia of the inertial model: `St_k` on translation rows,
-    /// `J_k` on rotation rows (PHYSICS.md §2, §5).
+    /// `J_k` on rotation rows (docs/MODEL.md §2, §5).
     inertia: Vec<f64>,
 }
 

@@ -1,6 +1,6 @@
 //! The right-hand sides of the equations of motion: forces on a
 //! configuration ([`crate::forces`]) and the mobility products that turn
-//! them into velocities (docs/MODEL.md, "Dynamics").
+//! them into velocities (docs/MODEL.md §5).
 
 use crate::forces::ExternalForces;
 use crate::operator::far_field::FarFieldChoice;
@@ -131,7 +131,7 @@ impl<'a> System<'a> {
         }
     }
 
-    /// Overdamped velocities `U = M^tt F` at `x` (PHYSICS.md §5: torque-free
+    /// Overdamped velocities `U = M^tt F` at `x` (docs/MODEL.md §5: torque-free
     /// spheres, so translation needs no rotation blocks), with the step's
     /// tree refitted to `x` when one is given.
     pub fn overdamped_velocity(

@@ -1,4 +1,4 @@
-//! Soft contacts (PHYSICS.md §7; thesis §2.8): every overlapping pair pushes
+//! Soft contacts (docs/MODEL.md §7; thesis §2.8): every overlapping pair pushes
 //! apart with a Hookean force `k δ r̂`, `δ = a_i + a_j − r`, along the line of
 //! centres. Pairs come from [`crate::neighbors`] (an R*-tree).
 

@@ -1,4 +1,4 @@
-//! The external forces on the spheres (docs/MODEL.md, "Forces"): buoyant
+//! The external forces on the spheres (docs/MODEL.md §7): buoyant
 //! weights and soft contacts. Both the instant problems ([`crate::problem`])
 //! and the equations of motion ([`crate::dynamics`]) take them from here.
 
@@ -11,7 +11,7 @@ use crate::scene::Scene;
 
 /// Buoyant weight of every sphere as a 3N force vector (on the fluid),
 /// `F_g,k = −a_k³ (γ_k − 1)/|γ_ref − 1| ẑ` in units of the reference
-/// sphere's buoyant weight (docs/MODEL.md, "Units"). The magnitude
+/// sphere's buoyant weight (docs/MODEL.md §2). The magnitude
 /// `|γ_ref − 1|` is the unit: a reference sphere lighter than the fluid
 /// (γ_ref < 1) rises, and a sphere heavier than the fluid still sinks.
 pub fn weights(radius: &[f64], density_ratio: &[f64], reference_density_ratio: f64) -> Vec<f64> {

@@ -1,7 +1,7 @@
 //! Every application of one RPY pair block to a load: the exact,
 //! overlap-aware sums of the direct operator, the tree's near field, the
 //! far-field accuracy checks and the flow field around the spheres all add
-//! their pairs through [`add_pair_velocity`] (docs/MODEL.md, "Mobility").
+//! their pairs through [`add_pair_velocity`] (docs/MODEL.md §3).
 
 use super::rpy::pair;
 
@@ -48,7 +48,7 @@ pub fn add_pair_velocity(
 /// The fluid velocity at a point `d = x − x_j` from a sphere of radius `aj`
 /// that exerts force `f` on the fluid: the kernel's translation block at a
 /// target of radius 0, `3/(4r) [(1 + a_j²/(3r²)) I + (1 − a_j²/r²) r̂r̂ᵀ] f`
-/// outside the sphere (docs/MODEL.md, "Flow field"). Inside it the fluid
+/// outside the sphere (docs/MODEL.md §3.2). Inside it the fluid
 /// moves with the sphere, which the caller knows and this does not.
 pub fn field_velocity(d: [f64; 3], aj: f64, f: [f64; 3]) -> [f64; 3] {
     let (mut u, mut unused) = ([0.0; 3], [0.0; 3]);

@@ -1,6 +1,6 @@
 //! Rotne–Prager–Yamakawa (RPY) mobility blocks in scene units.
 //!
-//! # Conventions (PHYSICS.md §2–§3, PHYSICS-overlap.md)
+//! # Conventions (docs/MODEL.md §2–§3, docs/MODEL.md §3.1)
 //!
 //! * Lengths in units of the reference radius `a_ref`; the force unit is
 //!   `W0 = 6π μ a_ref U0` and the torque unit `W0 a_ref`, so an isolated sphere
@@ -41,19 +41,19 @@ pub struct PairCoefficients<T = f64> {
     pub rr_dyad: T,
 }
 
-/// Self mobility of translation, `M^tt_ii = I / a` (Stokes drag, PHYSICS.md §3).
+/// Self mobility of translation, `M^tt_ii = I / a` (Stokes drag, docs/MODEL.md §3).
 #[inline(always)]
 pub fn self_translation(a: f64) -> f64 {
     1.0 / a
 }
 
-/// Self mobility of rotation, `M^rr_ii = (3/4) I / a³` (PHYSICS.md §3).
+/// Self mobility of rotation, `M^rr_ii = (3/4) I / a³` (docs/MODEL.md §3).
 #[inline(always)]
 pub fn self_rotation(a: f64) -> f64 {
     0.75 / (a * a * a)
 }
 
-/// Pair blocks for spheres that do not overlap, `r ≥ a_i + a_j` (PHYSICS.md §3),
+/// Pair blocks for spheres that do not overlap, `r ≥ a_i + a_j` (docs/MODEL.md §3),
 /// written in terms of `1/r` and `s = a_i² + a_j²` so that the direct sum can
 /// call it inside its vectorised loop:
 ///
@@ -84,7 +84,7 @@ pub fn far<T: Real>(inv_r: T, s: T) -> PairCoefficients<T> {
 }
 
 /// Pair blocks for partially overlapping spheres, `|a_i − a_j| < r ≤ a_i + a_j`
-/// (PHYSICS-overlap.md; Zuk, Wajnryb, Mizerski & Szymczak 2014, J. Fluid Mech.
+/// (docs/MODEL.md §3.1; Zuk, Wajnryb, Mizerski & Szymczak 2014, J. Fluid Mech.
 /// 741 R5, and Wajnryb et al. 2013, J. Fluid Mech. 731 R3):
 ///
 /// ```text
@@ -135,7 +135,7 @@ pub fn partial_overlap(r: f64, ai: f64, aj: f64) -> PairCoefficients {
 }
 
 /// Pair blocks when one sphere lies inside the other, `r ≤ |a_i − a_j|`
-/// (PHYSICS-overlap.md; Zuk et al. 2014): the pair moves as the larger sphere.
+/// (docs/MODEL.md §3.1; Zuk et al. 2014): the pair moves as the larger sphere.
 ///
 /// ```text
 /// M^tt = I / max(a_i, a_j),   M^rr = (3/4) I / max(a_i, a_j)³
@@ -213,7 +213,7 @@ fn cross_with(rhat: &Vector3<f64>) -> Matrix3<f64> {
 mod tests {
     use super::*;
 
-    /// PHYSICS-overlap.md "Checks": at r = 2 for two unit spheres the overlap
+    /// docs/MODEL.md §3.1 (checks): at r = 2 for two unit spheres the overlap
     /// form equals the far form, tt = 0.4375 I + 0.1875 r̂r̂ᵀ and the rotation
     /// coupling 0.1875. Both sides are a handful of roundings of O(1) numbers,
     /// so 1e-14 (≈ 50 ulp) is ample.

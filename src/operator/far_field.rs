@@ -1,4 +1,4 @@
-//! Which mobility operator a scene gets (PHYSICS.md §8), and the tree's
+//! Which mobility operator a scene gets (docs/MODEL.md §8), and the tree's
 //! accuracy control: θ is chosen for the asked accuracy, then checked
 //! against the exact sum on a sample of targets, and tightened until the
 //! sampled error meets it.

@@ -1,4 +1,4 @@
-//! The grand mobility as a linear operator (PHYSICS.md §3).
+//! The grand mobility as a linear operator (docs/MODEL.md §3).
 //!
 //! Generalised vectors are laid out as all forces, then all torques:
 //! `[F_0, F_1, …, F_{N−1}, T_0, …, T_{N−1}]` (3 components each) on input and
@@ -22,7 +22,7 @@ use crate::solver::LinearOperator;
 #[serde(rename_all = "snake_case")]
 pub enum Blocks {
     /// `M^tt` alone, 3N unknowns: torque-free spheres whose angular velocity
-    /// is not asked for (PHYSICS.md §5).
+    /// is not asked for (docs/MODEL.md §5).
     Translation,
     /// The full 6N grand mobility, translation and rotation.
     TranslationRotation,

@@ -1,4 +1,4 @@
-//! The grand mobility by a Barnes–Hut octree (PHYSICS.md §8).
+//! The grand mobility by a Barnes–Hut octree (docs/MODEL.md §8).
 //!
 //! Built once per configuration: spheres sorted by Morton code, an octree of
 //! contiguous ranges of the sorted spheres (leaves of at most `leaf_size`),
@@ -19,7 +19,7 @@
 //! The expansions about a node centre `c`, with `R = x_i − c`,
 //! `d_j = x_j − c` and the source moments `F = Σ F_j`, `A = Σ a_j² F_j`,
 //! `Q = Σ F_j d_jᵀ`, `QA = Σ a_j² F_j d_jᵀ` (order 1), `O = Σ F_j d_j d_jᵀ`
-//! (order 2), `T = Σ T_j`, from PHYSICS.md §3 written as
+//! (order 2), `T = Σ T_j`, from docs/MODEL.md §3 written as
 //! `M^tt = ¾ [G(r) + (a_i² + a_j²)/3 D(r)]`, `G(r) = I/r + r rᵀ/r³`,
 //! `D(r) = I/r³ − 3 r rᵀ/r⁵`:
 //!

@@ -1,11 +1,11 @@
-//! CSV tables with the fixed headers of INTERFACE.md, numbers in shortest
+//! CSV tables with the fixed headers of docs/SCENES.md, numbers in shortest
 //! round-trip form (Rust's `{:?}` for f64: parsing it back gives the same bits).
 
 use crate::problem::Solution;
 use crate::scene::Scene;
 use std::io::{self, Write};
 
-/// Header of `sediment solve` output (INTERFACE.md; fixed).
+/// Header of `sediment solve` output (docs/SCENES.md; fixed).
 pub const SOLVE_HEADER: &str = "id,x,y,z,radius,vx,vy,vz,wx,wy,wz,fx,fy,fz,tx,ty,tz";
 
 /// Writes one row per sphere of an instant: position, radius, velocity,

@@ -1,5 +1,5 @@
 //! The frames of a run, written as they come: the trajectory CSV of
-//! INTERFACE.md (always), and on request extended XYZ (one file, for OVITO)
+//! docs/SCENES.md (always), and on request extended XYZ (one file, for OVITO)
 //! and legacy VTK polydata (a file per frame, for ParaView). Appended files
 //! receive every frame in one unbuffered write, so a stopped run keeps every
 //! finished frame, and can be cut back to a checkpoint's length on resume.
@@ -10,7 +10,7 @@ use std::fs::{File, OpenOptions};
 use std::io::{Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
 
-/// Header of `DIR/trajectory.csv` (INTERFACE.md; fixed).
+/// Header of `DIR/trajectory.csv` (docs/SCENES.md; fixed).
 pub const TRAJECTORY_HEADER: &str = "t,id,x,y,z,vx,vy,vz,wx,wy,wz";
 
 /// The optional frame formats of `sediment run --format`.

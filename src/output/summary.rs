@@ -1,4 +1,4 @@
-//! The JSON summaries of `sediment solve` and `sediment run` (INTERFACE.md:
+//! The JSON summaries of `sediment solve` and `sediment run` (docs/SCENES.md:
 //! at least its keys, more after them).
 
 use crate::dynamics::integrate::Scheme;
@@ -94,7 +94,7 @@ pub enum RunStatus {
     Failed,
 }
 
-/// `DIR/summary.json` of `sediment run` (INTERFACE.md: the model chosen and
+/// `DIR/summary.json` of `sediment run` (docs/SCENES.md: the model chosen and
 /// why, integrator, tolerance, step counts, solver iterations, largest
 /// contact overlap, wall time).
 #[derive(Serialize)]

@@ -1,4 +1,4 @@
-//! The scene file as written (INTERFACE.md), before validation. Every
+//! The scene file as written (docs/SCENES.md), before validation. Every
 //! table rejects unknown keys, and every value that validation may reject
 //! keeps its span so the error can name its line.
 
@@ -79,7 +79,7 @@ pub struct RawRun {
     pub integrator: Option<Integrator>,
 }
 
-/// `[run] integrator`: the time integrator (PHYSICS.md §6); `auto` takes
+/// `[run] integrator`: the time integrator (docs/MODEL.md §6); `auto` takes
 /// Dormand–Prince for the overdamped model and implicit drag for the
 /// inertial one.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize, serde::Serialize)]

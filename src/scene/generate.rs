@@ -6,7 +6,7 @@ use rstar::RTree;
 use rstar::primitives::GeomWithData;
 
 /// Centres of a `counts[0] × counts[1] × counts[2]` cubic lattice of the given
-/// spacing centred on `centre`, x index fastest, then y, then z (INTERFACE.md).
+/// spacing centred on `centre`, x index fastest, then y, then z (docs/SCENES.md).
 pub fn lattice(counts: [u32; 3], spacing: f64, centre: [f64; 3]) -> Vec<[f64; 3]> {
     let offset = |k: u32, n: u32| (k as f64 - (n as f64 - 1.0) / 2.0) * spacing;
     let mut out = Vec::with_capacity(counts.iter().map(|&c| c as usize).product());

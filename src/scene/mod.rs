@@ -1,4 +1,4 @@
-//! Scenes: the TOML format of INTERFACE.md, loaded, generated and validated
+//! Scenes: the TOML format of docs/SCENES.md, loaded, generated and validated
 //! into a typed [`Scene`]. This and `output`/`cli` are the only modules that
 //! touch files.
 
@@ -19,10 +19,10 @@ use std::path::{Path, PathBuf};
 /// length in scene units (W0 / a_ref). A unit sphere under its own weight
 /// (force 1) then compresses a contact by 1e-3 radii, small beside the
 /// sphere, while the contact relaxation time a/k = 1e-3 stays far above
-/// rounding (PHYSICS.md §7).
+/// rounding (docs/MODEL.md §7).
 pub const DEFAULT_STIFFNESS: f64 = 1000.0;
 
-/// `[fluid]`: the dimensionless numbers of PHYSICS.md §2.
+/// `[fluid]`: the dimensionless numbers of docs/MODEL.md §2.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Fluid {
     /// γ_ref, density ratio of the reference (radius-1) sphere; ≠ 1.
@@ -37,7 +37,7 @@ pub struct Physics {
     pub inertia: Inertia,
     pub rotation: bool,
     pub contacts: bool,
-    /// Contact spring constant k (PHYSICS.md §7).
+    /// Contact spring constant k (docs/MODEL.md §7).
     pub stiffness: f64,
     pub two_dimensional: bool,
     pub allow_overlap: bool,
@@ -58,7 +58,7 @@ pub struct RunSettings {
 /// ~1e-2 a_ref, well below the RPY approximation's own error near contact.
 pub const DEFAULT_RUN_TOLERANCE: f64 = 1e-6;
 
-/// A validated scene: spheres in id order (INTERFACE.md) and settings.
+/// A validated scene: spheres in id order (docs/SCENES.md) and settings.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Scene {
     pub path: PathBuf,

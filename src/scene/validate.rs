@@ -247,7 +247,7 @@ fn fluid(c: &Checker, raw: &RawScene) -> Result<Fluid> {
                     g.span(),
                     "fluid.density_ratio",
                     "the reference density ratio cannot be exactly 1: a neutrally buoyant reference sphere \
-                     has no settling speed to scale the units by (PHYSICS.md §2)",
+                     has no settling speed to scale the units by (docs/MODEL.md §2)",
                 ));
             }
         }

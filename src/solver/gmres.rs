@@ -4,7 +4,7 @@
 //! the true residual of `A x = b`.
 //!
 //! The thesis's resistance matrix is not symmetric once radii differ
-//! (PHYSICS.md §4), and CG on the normal equations squares its condition
+//! (docs/MODEL.md §4), and CG on the normal equations squares its condition
 //! number: GMRES needs neither symmetry nor normal equations.
 
 use super::{LinearOperator, Preconditioner, SolverError};
@@ -14,7 +14,7 @@ use rayon::prelude::*;
 #[derive(Clone, Debug, PartialEq)]
 pub struct GmresParams {
     /// Stop when `‖b − A x‖ / ‖b‖ ≤ tolerance` (checked on the true residual).
-    /// Default `1e-10`, the scene format's default (INTERFACE.md).
+    /// Default `1e-10`, the scene format's default (docs/SCENES.md).
     pub tolerance: f64,
     /// Krylov vectors kept before a restart. Default 50: the mobility of a
     /// dilute cloud is well conditioned (eigenvalues of the scaled operator

@@ -1,4 +1,4 @@
-//! Linear solvers for the resistance problem `M F = U` (PHYSICS.md §4):
+//! Linear solvers for the resistance problem `M F = U` (docs/MODEL.md §4):
 //! restarted GMRES (matrix-free) and dense LU (the reference). They know
 //! nothing about particles: GMRES takes any [`LinearOperator`].
 
