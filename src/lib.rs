@@ -11,6 +11,8 @@
 //! The `sediment` program (default feature `cli`) adds the command line,
 //! the benchmark report and the plots.
 
+#![warn(missing_docs)]
+
 pub mod dynamics;
 pub mod error;
 pub mod forces;

@@ -9,7 +9,9 @@ use rstar::primitives::GeomWithData;
 /// `reach`: `r < reach · (a_i + a_j)`).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Overlap {
+    /// The lower index of the pair.
     pub i: usize,
+    /// The higher index of the pair.
     pub j: usize,
     /// Centre distance.
     pub distance: f64,
@@ -61,6 +63,7 @@ pub struct OverlapLists {
 }
 
 impl OverlapLists {
+    /// The overlapping partners of every sphere of `p`.
     pub fn new(p: &Particles) -> Self {
         let n = p.len();
         let pairs = overlapping_pairs(p, 1.0);
@@ -84,6 +87,7 @@ impl OverlapLists {
         Self { start, index }
     }
 
+    /// The spheres that overlap sphere `i`.
     pub fn partners(&self, i: usize) -> &[usize] {
         &self.index[self.start[i]..self.start[i + 1]]
     }

@@ -5,9 +5,13 @@ use nalgebra::Vector3;
 /// Centres and radii of N spheres, in scene units (docs/MODEL.md §2).
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Particles {
+    /// Centres' x coordinates.
     pub x: Vec<f64>,
+    /// Centres' y coordinates.
     pub y: Vec<f64>,
+    /// Centres' z coordinates.
     pub z: Vec<f64>,
+    /// Radii, each > 0.
     pub radius: Vec<f64>,
 }
 
@@ -21,6 +25,7 @@ impl Particles {
         p
     }
 
+    /// Adds a sphere.
     pub fn push(&mut self, centre: [f64; 3], radius: f64) {
         self.x.push(centre[0]);
         self.y.push(centre[1]);
@@ -28,14 +33,17 @@ impl Particles {
         self.radius.push(radius);
     }
 
+    /// Number of spheres.
     pub fn len(&self) -> usize {
         self.radius.len()
     }
 
+    /// Whether there are no spheres.
     pub fn is_empty(&self) -> bool {
         self.radius.is_empty()
     }
 
+    /// Centre of sphere `i`.
     pub fn centre(&self, i: usize) -> Vector3<f64> {
         Vector3::new(self.x[i], self.y[i], self.z[i])
     }

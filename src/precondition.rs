@@ -79,6 +79,7 @@ pub struct TwoLevel {
 }
 
 impl TwoLevel {
+    /// The two-level preconditioner of the spheres `p`.
     pub fn new(p: &Particles, blocks: Blocks, params: &CoarseParams) -> Self {
         let (group, groups) = grid_groups(p, params);
         let mut size = vec![0.0; groups];
@@ -205,11 +206,14 @@ pub const TWO_LEVEL_FROM: usize = 64;
 
 /// The preconditioner a resistance solve uses, chosen from the scene's size.
 pub enum ResistancePreconditioner {
+    /// The inverse self mobility of every sphere.
     SelfResistance(Diagonal),
+    /// The self resistances with a coarse correction.
     TwoLevel(TwoLevel),
 }
 
 impl ResistancePreconditioner {
+    /// The preconditioner for the spheres `p`: two-level when it pays, self resistances otherwise.
     pub fn choose(p: &Particles, blocks: Blocks) -> Self {
         if p.len() >= TWO_LEVEL_FROM {
             Self::TwoLevel(TwoLevel::new(p, blocks, &CoarseParams::default()))

@@ -62,7 +62,9 @@ pub struct SolveStats {
     pub setup_seconds: f64,
     /// The product, the factorisation and solve, or the GMRES iterations.
     pub solve_seconds: f64,
+    /// Overlapping pairs (mobility problem).
     pub contact_pairs: usize,
+    /// Largest contact overlap δ, a_ref.
     pub max_overlap: f64,
     /// The GMRES preconditioner used (empty for LU or a product).
     pub preconditioner: String,
@@ -73,9 +75,13 @@ pub struct SolveStats {
 /// One instant: velocities and the forces on the fluid, both in the
 /// generalised layout of [`crate::operator`] (3N, or 6N with rotation).
 pub struct Solution {
+    /// Translation alone, or translation and rotation.
     pub blocks: Blocks,
+    /// Velocities (and angular velocities).
     pub velocities: Vec<f64>,
+    /// Forces (and torques) on the fluid.
     pub loads: Vec<f64>,
+    /// What the solve did.
     pub stats: SolveStats,
 }
 

@@ -11,6 +11,7 @@ use std::ops::{Add, Mul, Neg, Sub};
 pub trait Real:
     Copy + Add<Output = Self> + Sub<Output = Self> + Mul<Output = Self> + Neg<Output = Self>
 {
+    /// Every lane `x`.
     fn splat(x: f64) -> Self;
     /// `self · b + c`: one rounding on the FMA vector, two elsewhere (a
     /// software FMA would be slow where the hardware has none).
@@ -46,6 +47,7 @@ pub const WIDTH: usize = 4;
 
 /// A vector of [`WIDTH`] doubles loaded from and summed back to memory.
 pub trait Vector: Real {
+    /// The lanes from memory.
     fn load(values: &[f64; WIDTH]) -> Self;
     /// The lanes, back in memory.
     fn store(self) -> [f64; WIDTH];
@@ -133,6 +135,7 @@ mod avx2 {
     use std::ops::{Add, Mul, Neg, Sub};
 
     #[derive(Clone, Copy, Debug)]
+    /// Four f64 lanes in an AVX2 register.
     pub struct Avx2(__m256d);
 
     impl Avx2 {

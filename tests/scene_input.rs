@@ -339,8 +339,13 @@ mod fuzz {
 }
 
 /// A scene file and a sphere file side by side in a fresh directory.
-fn scene_with_file(name: &str, csv: &str, extra: &str) -> (std::path::PathBuf, Result<Scene, SceneError>) {
-    let dir = std::env::temp_dir().join(format!("sediment-from-file-{name}-{}", std::process::id()));
+fn scene_with_file(
+    name: &str,
+    csv: &str,
+    extra: &str,
+) -> (std::path::PathBuf, Result<Scene, SceneError>) {
+    let dir =
+        std::env::temp_dir().join(format!("sediment-from-file-{name}-{}", std::process::id()));
     std::fs::create_dir_all(dir.join("data")).unwrap();
     std::fs::write(dir.join("data/cloud.csv"), csv).unwrap();
     let scene = dir.join("scene.toml");
@@ -376,14 +381,39 @@ fn from_file_reads_spheres_after_the_inline_ones_relative_to_the_scene() {
 #[test]
 fn from_file_errors_name_the_csv_file_line_column_and_key() {
     let cases = [
-        ("x,y,z,radius\n0,0,0,1\n5,0,0,-2\n", (3, 7), "from_file[0].radius", "> 0"),
-        ("x,y,z\n0,0,zero\n", (2, 5), "from_file[0].z", "expected a number"),
+        (
+            "x,y,z,radius\n0,0,0,1\n5,0,0,-2\n",
+            (3, 7),
+            "from_file[0].radius",
+            "> 0",
+        ),
+        (
+            "x,y,z\n0,0,zero\n",
+            (2, 5),
+            "from_file[0].z",
+            "expected a number",
+        ),
         ("x,y,z\n0,0,inf\n", (2, 5), "from_file[0].z", "finite"),
-        ("x,y,z,colour\n0,0,0,red\n", (1, 7), "from_file[0].colour", "unknown column"),
+        (
+            "x,y,z,colour\n0,0,0,red\n",
+            (1, 7),
+            "from_file[0].colour",
+            "unknown column",
+        ),
         ("x,y\n0,0\n", (1, 1), "from_file[0].z", "no `z` column"),
-        ("x,y,z\n0,0\n", (2, 1), "from_file[0].path", "2 values in a row"),
+        (
+            "x,y,z\n0,0\n",
+            (2, 1),
+            "from_file[0].path",
+            "2 values in a row",
+        ),
         ("x,y,z\n", (2, 1), "from_file[0].path", "no spheres"),
-        ("x,y,z\n0,0,0\n1,0,0\n", (2, 1), "from_file[0]", "overlap at the start"),
+        (
+            "x,y,z\n0,0,0\n1,0,0\n",
+            (2, 1),
+            "from_file[0]",
+            "overlap at the start",
+        ),
     ];
     for (csv, position, key, words) in cases {
         let (dir, result) = scene_with_file("bad", csv, "");
@@ -397,7 +427,8 @@ fn from_file_errors_name_the_csv_file_line_column_and_key() {
 
 #[test]
 fn from_file_a_missing_file_is_named_with_its_key() {
-    let dir = std::env::temp_dir().join(format!("sediment-from-file-missing-{}", std::process::id()));
+    let dir =
+        std::env::temp_dir().join(format!("sediment-from-file-missing-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let scene = dir.join("scene.toml");
     std::fs::write(&scene, "[[from_file]]\npath = \"nowhere.csv\"\n").unwrap();

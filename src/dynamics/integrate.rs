@@ -46,6 +46,7 @@ impl Scheme {
 /// below 1"), growth at most 5× and shrinkage at most 10× per step.
 #[derive(Clone, Copy, Debug)]
 pub struct Controller {
+    /// The scheme whose exponents the controller uses.
     pub scheme: Scheme,
 }
 
@@ -93,8 +94,11 @@ fn scaled_max(e: impl Iterator<Item = f64>, tolerance: f64) -> f64 {
 /// ≤ 1) and, when the scheme computed it anyway, the derivative at the new
 /// state (Dormand–Prince's "first same as last").
 pub struct Trial {
+    /// The state after the step.
     pub y: Vec<f64>,
+    /// The error estimate scaled by the tolerance (≤ 1: accept).
     pub error: f64,
+    /// The derivative at the new state, when the scheme has it (first same as last).
     pub derivative: Option<Vec<f64>>,
 }
 
@@ -296,16 +300,21 @@ impl LinearOperator for ImplicitDragOperator<'_> {
 /// velocity (3N, or 6N `[V, Ω]` with rotation).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct InertialState {
+    /// Positions, 3N.
     pub x: Vec<f64>,
+    /// Velocities, 3N, then angular velocities with rotation.
     pub v: Vec<f64>,
 }
 
 /// What the inertial equations need besides the state.
 pub struct InertialParams<'a> {
+    /// Translation alone, or translation and rotation.
     pub blocks: Blocks,
+    /// GMRES on the matrix-free operator, or dense LU.
     pub method: Method,
     /// Diagonal inertia `S`: `St_k` on translation rows, `J_k` on rotation rows.
     pub inertia: &'a [f64],
+    /// The GMRES parameters of every implicit solve.
     pub gmres: &'a GmresParams,
 }
 

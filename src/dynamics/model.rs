@@ -22,6 +22,7 @@ pub enum Dynamics {
 /// The model of a run and why it was chosen.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct Model {
+    /// Overdamped or inertial.
     pub dynamics: Dynamics,
     /// Angular velocities computed (and, when inertial, rotational inertia).
     pub rotation: bool,

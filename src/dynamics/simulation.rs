@@ -26,12 +26,16 @@ use serde::{Deserialize, Serialize};
 #[serde(rename_all = "lowercase")]
 pub enum State {
     /// Positions only (3N): velocities follow from them.
-    Overdamped { x: Vec<f64> },
+    Overdamped {
+        /// Positions, 3N.
+        x: Vec<f64>,
+    },
     /// Positions and velocities (and angular velocities with rotation).
     Inertial(InertialState),
 }
 
 impl State {
+    /// The positions, 3N.
     pub fn positions(&self) -> &[f64] {
         match self {
             Self::Overdamped { x } => x,
@@ -43,10 +47,13 @@ impl State {
 /// Step counts and sizes, for the summary.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct StepStats {
+    /// Steps accepted.
     pub accepted: u64,
+    /// Steps rejected by the error control.
     pub rejected: u64,
     /// Smallest and largest accepted step (0 before the first).
     pub smallest: f64,
+    /// Largest accepted step (0 before the first).
     pub largest: f64,
 }
 
@@ -65,6 +72,7 @@ impl StepStats {
 /// Everything the loop needs to continue: what a checkpoint saves.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Progress {
+    /// The time reached.
     pub t: f64,
     /// The step the controller proposes next.
     pub h: f64,
@@ -72,24 +80,33 @@ pub struct Progress {
     pub next_frame: u64,
     /// Extrapolation columns of the next implicit-drag step (inertial).
     pub columns: usize,
+    /// The integrated variables at `t`.
     pub state: State,
+    /// Step counts and sizes so far.
     pub steps: StepStats,
+    /// Operator products, solver iterations and overlaps so far.
     pub work: WorkStats,
 }
 
 /// One output frame: positions, velocities and angular velocities (zeros
 /// where rotation is not modelled), each 3N.
 pub struct Frame<'a> {
+    /// The frame's index, 0 at t = 0.
     pub index: u64,
+    /// Its time.
     pub t: f64,
+    /// Positions, 3N.
     pub x: &'a [f64],
+    /// Velocities, 3N.
     pub v: &'a [f64],
+    /// Angular velocities, 3N (zeros without rotation).
     pub w: &'a [f64],
 }
 
 /// How a call to [`Simulation::advance`] ended.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Outcome {
+    /// Every frame up to `t_end` was handed out.
     Finished,
     /// The caller asked to stop; the progress is consistent and resumable.
     Interrupted,
@@ -99,8 +116,11 @@ pub enum Outcome {
 /// command line.
 #[derive(Clone, Debug, PartialEq)]
 pub struct RunOptions {
+    /// End time.
     pub t_end: f64,
+    /// Time between frames.
     pub output_interval: f64,
+    /// The integrator asked for (`Auto`: chosen by the model).
     pub integrator: Integrator,
     /// Largest estimated position error per step, in a_ref.
     pub tolerance: f64,
@@ -109,6 +129,7 @@ pub struct RunOptions {
 }
 
 impl RunOptions {
+    /// The scene's `[run]` and `[solver]` settings.
     pub fn from_scene(scene: &Scene) -> Self {
         Self {
             t_end: scene.run.t_end,
@@ -133,10 +154,13 @@ const RUNAWAY_OVERLAP: f64 = 1.0;
 /// A scene set up for time integration.
 pub struct Simulation<'a> {
     system: System<'a>,
+    /// The model chosen for the scene, and why.
     pub model: Model,
+    /// The integrator chosen.
     pub scheme: Scheme,
     /// One sentence: why this integrator.
     pub scheme_reason: String,
+    /// The run's settings.
     pub options: RunOptions,
     /// The far field used, and why.
     pub far_field: FarFieldReport,
@@ -204,14 +228,17 @@ impl<'a> Simulation<'a> {
         })
     }
 
+    /// The scene being integrated.
     pub fn scene(&self) -> &'a Scene {
         self.system.scene
     }
 
+    /// Number of spheres.
     pub fn len(&self) -> usize {
         self.system.len()
     }
 
+    /// Whether the scene has no spheres.
     pub fn is_empty(&self) -> bool {
         self.system.is_empty()
     }

@@ -91,10 +91,12 @@ impl<'a> System<'a> {
         (0..p.len()).all(|k| x[3 * k] == p.x[k] && x[3 * k + 1] == p.y[k] && x[3 * k + 2] == p.z[k])
     }
 
+    /// Number of spheres.
     pub fn len(&self) -> usize {
         self.scene.len()
     }
 
+    /// Whether there are no spheres.
     pub fn is_empty(&self) -> bool {
         self.scene.is_empty()
     }

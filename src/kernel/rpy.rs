@@ -41,13 +41,14 @@ pub struct PairCoefficients<T = f64> {
     pub rr_dyad: T,
 }
 
-/// Self mobility of translation, `M^tt_ii = I / a` (Stokes drag, docs/MODEL.md §3).
+/// Self mobility of translation, $M^{tt}_{ii} = I/a$ (Stokes drag,
+/// docs/MODEL.md §3).
 #[inline(always)]
 pub fn self_translation(a: f64) -> f64 {
     1.0 / a
 }
 
-/// Self mobility of rotation, `M^rr_ii = (3/4) I / a³` (docs/MODEL.md §3).
+/// Self mobility of rotation, $M^{rr}_{ii} = \tfrac34 I/a^3$ (docs/MODEL.md §3).
 #[inline(always)]
 pub fn self_rotation(a: f64) -> f64 {
     0.75 / (a * a * a)
@@ -57,11 +58,9 @@ pub fn self_rotation(a: f64) -> f64 {
 /// written in terms of `1/r` and `s = a_i² + a_j²` so that the direct sum can
 /// call it inside its vectorised loop:
 ///
-/// ```text
-/// M^tt = 3/(4r) [ (1 + s/(3r²)) I + (1 − s/r²) r̂r̂ᵀ ]
-/// M^rt F = 3/(4r²) F × r̂,   M^tr T = 3/(4r²) T × r̂
-/// M^rr = 3/(8r³) (3 r̂r̂ᵀ − I)
-/// ```
+/// $$M^{tt} = \frac{3}{4r}\Big[\Big(1 + \frac{s}{3r^2}\Big) I + \Big(1 - \frac{s}{r^2}\Big)\hat r\hat r^T\Big],$$
+/// $$M^{rt} F = \frac{3}{4r^2}\, F\times\hat r,\qquad M^{tr} T = \frac{3}{4r^2}\, T\times\hat r,\qquad
+/// M^{rr} = \frac{3}{8r^3}\big(3\hat r\hat r^T - I\big).$$
 ///
 /// `inv_r = 0` gives all-zero blocks, which the direct sum uses to mask pairs
 /// it treats separately. Generic over [`Real`] so that the direct sum's SIMD
@@ -87,13 +86,12 @@ pub fn far<T: Real>(inv_r: T, s: T) -> PairCoefficients<T> {
 /// (docs/MODEL.md §3.1; Zuk, Wajnryb, Mizerski & Szymczak 2014, J. Fluid Mech.
 /// 741 R5, and Wajnryb et al. 2013, J. Fluid Mech. 731 R3):
 ///
-/// ```text
-/// M^tt = 1/(a_i a_j) { [16r³(a_i+a_j) − ((a_i−a_j)² + 3r²)²]/(32r³) I
-///                      + 3((a_i−a_j)² − r²)²/(32r³) r̂r̂ᵀ }
-/// M^rr = 3/(4 a_i³ a_j³) { A I + B r̂r̂ᵀ }
-/// Ω_i from F_j: 3/(8 a_i³ a_j) (a_i − a_j + r)² [a_j² + 2a_j(a_i + r) − 3(a_i − r)²]/(8r²) F_j × r̂
-/// U_i from T_j: 3/(8 a_j³ a_i) (a_j − a_i + r)² [a_i² + 2a_i(a_j + r) − 3(a_j − r)²]/(8r²) T_j × r̂
-/// ```
+/// $$M^{tt} = \frac{1}{a_i a_j}\Big\{\frac{16r^3(a_i+a_j) - \big((a_i-a_j)^2 + 3r^2\big)^2}{32r^3} I
+///   + \frac{3\big((a_i-a_j)^2 - r^2\big)^2}{32r^3}\hat r\hat r^T\Big\},\qquad
+///   M^{rr} = \frac{3}{4a_i^3a_j^3}\big\{A I + B\hat r\hat r^T\big\},$$
+/// $$\Omega_i = \frac{3}{8a_i^3a_j}\,\frac{(a_i - a_j + r)^2\,[a_j^2 + 2a_j(a_i + r) - 3(a_i - r)^2]}{8r^2}\, F_j\times\hat r,$$
+/// $$U_i = \frac{3}{8a_j^3a_i}\,\frac{(a_j - a_i + r)^2\,[a_i^2 + 2a_i(a_j + r) - 3(a_j - r)^2]}{8r^2}\, T_j\times\hat r,$$
+/// with $A$ and $B$ of docs/MODEL.md §3.1.
 ///
 /// The `a³` belongs to the sphere that rotates or carries the torque, which
 /// keeps the grand mobility symmetric.
@@ -137,11 +135,9 @@ pub fn partial_overlap(r: f64, ai: f64, aj: f64) -> PairCoefficients {
 /// Pair blocks when one sphere lies inside the other, `r ≤ |a_i − a_j|`
 /// (docs/MODEL.md §3.1; Zuk et al. 2014): the pair moves as the larger sphere.
 ///
-/// ```text
-/// M^tt = I / max(a_i, a_j),   M^rr = (3/4) I / max(a_i, a_j)³
-/// Ω_i from F_j = (3/4)(r/a_i³) F_j × r̂  if a_i > a_j, else 0
-/// U_i from T_j = (3/4)(r/a_j³) T_j × r̂  if a_j > a_i, else 0
-/// ```
+/// $$M^{tt} = \frac{I}{\max(a_i, a_j)},\qquad M^{rr} = \frac{3}{4}\frac{I}{\max(a_i, a_j)^3},$$
+/// $$\Omega_i = \frac34 \frac{r}{a_i^3} F_j\times\hat r \ \text{if } a_i > a_j,\qquad
+///   U_i = \frac34 \frac{r}{a_j^3} T_j\times\hat r \ \text{if } a_j > a_i\ \text{(else 0)}.$$
 pub fn nested(r: f64, ai: f64, aj: f64) -> PairCoefficients {
     let big = ai.max(aj);
     PairCoefficients {

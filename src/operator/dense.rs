@@ -42,10 +42,12 @@ impl DenseMobility {
         Self { blocks, n, data }
     }
 
+    /// Rows (= columns): 3N or 6N.
     pub fn dim(&self) -> usize {
         self.blocks.dim(self.n)
     }
 
+    /// The matrix as a faer view.
     pub fn as_faer(&self) -> MatRef<'_, f64> {
         MatRef::from_column_major_slice(&self.data, self.dim(), self.dim())
     }

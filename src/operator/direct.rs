@@ -64,6 +64,7 @@ pub struct DirectMobility {
 }
 
 impl DirectMobility {
+    /// The direct sum over the spheres `particles`, applying `blocks`.
     pub fn new(particles: &Particles, blocks: Blocks) -> Self {
         let n = particles.len();
         let n_blocks = n.div_ceil(WIDTH);

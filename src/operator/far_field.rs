@@ -41,7 +41,9 @@ const SMALLEST_THETA: f64 = 0.05;
 
 /// The operator of one configuration.
 pub enum Operator {
+    /// Every pair summed exactly.
     Direct(DirectMobility),
+    /// The Barnes–Hut octree.
     Tree(TreeMobility),
 }
 
@@ -66,9 +68,11 @@ impl LinearOperator for Operator {
 pub struct FarFieldReport {
     /// "exact" or "tree".
     pub used: FarField,
+    /// Why it was chosen.
     pub reason: String,
     /// The tree's opening angle and expansion order (absent for exact sums).
     pub theta: Option<f64>,
+    /// The tree's expansion order (absent for exact sums).
     pub order: Option<u8>,
     /// Relative 2-norm error of the sampled targets' velocities against the
     /// exact sum, for the checked loads.
@@ -76,6 +80,7 @@ pub struct FarFieldReport {
 }
 
 impl FarFieldReport {
+    /// A report of exact sums, chosen for `reason`.
     pub fn exact(reason: impl Into<String>) -> Self {
         Self {
             used: FarField::Exact,

@@ -29,6 +29,7 @@ pub enum Blocks {
 }
 
 impl Blocks {
+    /// Both blocks with rotation, translation alone without.
     pub fn from_rotation(rotation: bool) -> Self {
         if rotation {
             Self::TranslationRotation
@@ -45,6 +46,7 @@ impl Blocks {
         }
     }
 
+    /// Whether the rotation blocks are applied.
     pub fn rotation(self) -> bool {
         self == Self::TranslationRotation
     }
@@ -54,6 +56,8 @@ impl Blocks {
 /// (dense, direct sum, tree) is a linear operator that also says which blocks
 /// it applies and to how many spheres.
 pub trait Mobility: LinearOperator {
+    /// The blocks the operator applies.
     fn blocks(&self) -> Blocks;
+    /// The number of spheres.
     fn particles(&self) -> usize;
 }

@@ -14,20 +14,25 @@ use std::path::{Path, PathBuf};
 const VERSION: u32 = 1;
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+/// What `DIR/checkpoint.json` holds: everything a resumed run needs.
 pub struct Checkpoint {
+    /// The checkpoint format's version.
     pub version: u32,
     /// Digest of the scene text and of every setting that changes the
     /// trajectory: a resume with other ones is refused.
     pub fingerprint: String,
+    /// The time loop's state after the last frame written.
     pub progress: Progress,
     /// Length of trajectory.csv (and trajectory.xyz) after the last frame.
     pub trajectory_bytes: u64,
+    /// Length of `trajectory.xyz` after that frame, bytes (absent without XYZ output).
     pub xyz_bytes: Option<u64>,
     /// Wall time spent so far, summed over resumes.
     pub wall_seconds: f64,
 }
 
 impl Checkpoint {
+    /// A checkpoint of `progress` for the run with digest `fingerprint`.
     pub fn new(
         fingerprint: String,
         progress: Progress,
@@ -45,6 +50,7 @@ impl Checkpoint {
         }
     }
 
+    /// The checkpoint file of the run directory `dir`.
     pub fn path(dir: &Path) -> PathBuf {
         dir.join("checkpoint.json")
     }

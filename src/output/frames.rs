@@ -72,10 +72,12 @@ impl AppendFile {
         })
     }
 
+    /// Length after the last complete frame, bytes.
     pub fn len(&self) -> u64 {
         self.length
     }
 
+    /// Whether nothing has been written.
     pub fn is_empty(&self) -> bool {
         self.length == 0
     }

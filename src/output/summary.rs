@@ -9,37 +9,63 @@ use crate::problem::{Problem, Solution, SolveOptions};
 use crate::scene::{FarField, Method, Scene};
 use serde::Serialize;
 
+/// The `--summary FILE` JSON of `sediment solve` (docs/SCENES.md).
 #[derive(Serialize)]
 pub struct SolveSummary<'a> {
+    /// Mobility or resistance.
     pub problem: Problem,
+    /// GMRES or dense LU.
     pub method: Method,
+    /// The far field used.
     pub far_field: FarField,
+    /// Number of spheres.
     pub particles: usize,
+    /// 3N or 6N.
     pub unknowns: usize,
+    /// GMRES iterations (0 for LU or a product).
     pub iterations: usize,
+    /// True relative residual of the solved system (0 for a product).
     pub residual: f64,
+    /// Operator set-up: assembly, tree build and its accuracy check.
     pub setup_seconds: f64,
+    /// The product, the factorisation and solve, or the iterations.
     pub solve_seconds: f64,
+    /// Worker threads used.
     pub threads: usize,
+    /// The scene file.
     pub scene: String,
+    /// Whether rotation was modelled.
     pub rotation: bool,
+    /// GMRES tolerance asked for.
     pub tolerance: f64,
+    /// GMRES restart length.
     pub restart: usize,
+    /// GMRES iteration cap.
     pub max_iterations: usize,
+    /// GMRES restart cycles.
     pub cycles: usize,
+    /// GMRES relative residuals as the solve went.
     pub residual_history: &'a [f64],
+    /// Overlapping pairs.
     pub contact_pairs: usize,
+    /// Largest contact overlap δ, a_ref.
     pub max_overlap: f64,
+    /// Why that far field.
     pub far_field_reason: String,
     /// The tree's opening angle, expansion order and sampled relative error.
     pub theta: Option<f64>,
+    /// The tree's expansion order.
     pub order: Option<u8>,
+    /// The tree's sampled relative error.
     pub estimated_error: Option<f64>,
+    /// The accuracy the tree was asked for.
     pub accuracy: f64,
+    /// The GMRES preconditioner used.
     pub preconditioner: &'a str,
 }
 
 impl<'a> SolveSummary<'a> {
+    /// The summary of `solution`, solved as `options` say.
     pub fn new(
         scene: &Scene,
         options: &SolveOptions,
@@ -89,8 +115,11 @@ impl<'a> SolveSummary<'a> {
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum RunStatus {
+    /// Every frame written.
     Finished,
+    /// Stopped on request, resumable.
     Interrupted,
+    /// Stopped by an error, which the summary gives.
     Failed,
 }
 
@@ -99,41 +128,71 @@ pub enum RunStatus {
 /// contact overlap, wall time).
 #[derive(Serialize)]
 pub struct RunSummary<'a> {
+    /// The scene file.
     pub scene: String,
+    /// How the run ended.
     pub status: RunStatus,
     /// The error that ended a failed run.
     pub error: Option<String>,
+    /// Number of spheres.
     pub particles: usize,
+    /// The dynamics chosen.
     pub inertia: Dynamics,
+    /// Whether rotation was modelled.
     pub rotation: bool,
+    /// Why that model.
     pub model_reason: &'a str,
+    /// Largest Stokes number of any sphere.
     pub max_stokes_number: f64,
+    /// The far field used.
     pub far_field: FarField,
+    /// Why that far field.
     pub far_field_reason: &'a str,
+    /// The tree's opening angle.
     pub theta: Option<f64>,
+    /// The tree's expansion order.
     pub order: Option<u8>,
+    /// The tree's sampled relative error at the start.
     pub estimated_error: Option<f64>,
+    /// The integrator used.
     pub integrator: Scheme,
+    /// Why that integrator.
     pub integrator_reason: &'a str,
     /// Largest estimated position error per step, in a_ref.
     pub tolerance: f64,
+    /// GMRES or dense LU for the inertial solves.
     pub method: Method,
+    /// GMRES tolerance of those solves.
     pub gmres_tolerance: f64,
+    /// End time asked for.
     pub t_end: f64,
+    /// Time reached.
     pub t_reached: f64,
+    /// Frames written.
     pub frames: u64,
+    /// Steps accepted.
     pub steps_accepted: u64,
+    /// Steps rejected.
     pub steps_rejected: u64,
+    /// Smallest accepted step.
     pub smallest_step: f64,
+    /// Largest accepted step.
     pub largest_step: f64,
+    /// Mobility operators built.
     pub operators_built: u64,
+    /// Mobility products.
     pub mobility_products: u64,
+    /// GMRES iterations, summed.
     pub gmres_iterations: u64,
+    /// Most GMRES iterations of one solve.
     pub gmres_max_iterations: u64,
     /// Largest contact overlap δ reached, in a_ref.
     pub max_overlap: f64,
+    /// Contact spring constant k.
     pub contact_stiffness: f64,
+    /// Wall time of the run, over all its resumes.
     pub wall_seconds: f64,
+    /// Worker threads.
     pub threads: usize,
     /// The process's peak resident memory (VmHWM), MiB; `None` where
     /// /proc/self/status cannot be read.
@@ -141,6 +200,7 @@ pub struct RunSummary<'a> {
 }
 
 impl<'a> RunSummary<'a> {
+    /// The summary of `simulation` at `progress`, ended as `status` says.
     pub fn new(
         simulation: &'a Simulation,
         progress: &Progress,

@@ -7,12 +7,14 @@ use std::path::{Path, PathBuf};
 /// A scene that cannot be used, and where it goes wrong.
 #[derive(Clone, Debug, PartialEq)]
 pub struct SceneError {
+    /// The file at fault (the scene, or a file it reads).
     pub path: PathBuf,
     /// 1-based line and column of the offending value (or table); `None` for
     /// errors about the file as a whole (it cannot be read).
     pub position: Option<(usize, usize)>,
     /// Dotted key path, e.g. `particle[2].radius`.
     pub key: Option<String>,
+    /// What is wrong, and what is expected.
     pub message: String,
 }
 

@@ -42,9 +42,13 @@ pub struct RawFluid {
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize, serde::Serialize)]
 #[serde(rename_all = "lowercase")]
+/// `[physics] inertia`: which dynamics (docs/MODEL.md §5).
 pub enum Inertia {
+    /// Overdamped when every Stokes number is below 10⁻², inertial otherwise.
     Auto,
+    /// Particle inertia neglected.
     Overdamped,
+    /// Particle inertia, with added mass.
     Inertial,
 }
 
@@ -85,9 +89,13 @@ pub struct RawRun {
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize, serde::Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Integrator {
+    /// By the model: Dormand–Prince (overdamped) or implicit drag (inertial).
     Auto,
+    /// Dormand–Prince 5(4).
     DormandPrince,
+    /// Runge–Kutta–Gill 4 with step doubling (the thesis).
     RungeKuttaGill,
+    /// Implicit drag, extrapolated (inertial).
     ImplicitDrag,
 }
 

@@ -60,7 +60,12 @@ pub fn read(
     })?;
     let mut lines = text.lines().enumerate().map(|(k, l)| (k + 1, l));
     let Some((_, header)) = lines.next() else {
-        return Err(error(1, 1, "path", "the file is empty: expected a header row `x,y,z[,radius,…]`".into()));
+        return Err(error(
+            1,
+            1,
+            "path",
+            "the file is empty: expected a header row `x,y,z[,radius,…]`".into(),
+        ));
     };
     let names: Vec<&str> = header.split(',').map(str::trim).collect();
     let mut column_of = [None; COLUMNS.len()];
@@ -76,16 +81,27 @@ pub fn read(
                     1,
                     at,
                     name,
-                    format!("unknown column `{name}`; the columns are {}", COLUMNS.join(", ")),
+                    format!(
+                        "unknown column `{name}`; the columns are {}",
+                        COLUMNS.join(", ")
+                    ),
                 ));
             }
         }
         at += name.chars().count() + 1;
     }
     for required in ["x", "y", "z"] {
-        let k = COLUMNS.iter().position(|c| *c == required).expect("a known column");
+        let k = COLUMNS
+            .iter()
+            .position(|c| *c == required)
+            .expect("a known column");
         if column_of[k].is_none() {
-            return Err(error(1, 1, required, format!("the header has no `{required}` column")));
+            return Err(error(
+                1,
+                1,
+                required,
+                format!("the header has no `{required}` column"),
+            ));
         }
     }
     let mut rows = Vec::new();
@@ -107,7 +123,11 @@ pub fn read(
                 line,
                 1,
                 "path",
-                format!("{} values in a row, the header names {}", fields.len(), names.len()),
+                format!(
+                    "{} values in a row, the header names {}",
+                    fields.len(),
+                    names.len()
+                ),
             ));
         }
         let starts: Vec<usize> = fields
@@ -119,25 +139,47 @@ pub fn read(
             })
             .collect();
         let value = |name: &str, default: f64| -> Result<f64, SceneError> {
-            let k = COLUMNS.iter().position(|c| *c == name).expect("a known column");
+            let k = COLUMNS
+                .iter()
+                .position(|c| *c == name)
+                .expect("a known column");
             let Some(c) = column_of[k] else {
                 return Ok(default);
             };
             let raw = fields[c].trim();
             let v: f64 = raw.parse().map_err(|_| {
-                error(line, starts[c], name, format!("expected a number, found `{raw}`"))
+                error(
+                    line,
+                    starts[c],
+                    name,
+                    format!("expected a number, found `{raw}`"),
+                )
             })?;
             if !v.is_finite() {
-                return Err(error(line, starts[c], name, format!("expected a finite number, found {v}")));
+                return Err(error(
+                    line,
+                    starts[c],
+                    name,
+                    format!("expected a finite number, found {v}"),
+                ));
             }
             let positive = matches!(name, "radius" | "density_ratio");
             if positive && v <= 0.0 {
-                return Err(error(line, starts[c], name, format!("expected a number > 0, found {v}")));
+                return Err(error(
+                    line,
+                    starts[c],
+                    name,
+                    format!("expected a number > 0, found {v}"),
+                ));
             }
             Ok(v)
         };
         let triple = |names: [&str; 3]| -> Result<[f64; 3], SceneError> {
-            Ok([value(names[0], 0.0)?, value(names[1], 0.0)?, value(names[2], 0.0)?])
+            Ok([
+                value(names[0], 0.0)?,
+                value(names[1], 0.0)?,
+                value(names[2], 0.0)?,
+            ])
         };
         rows.push(Row {
             line,
@@ -149,7 +191,12 @@ pub fn read(
         });
     }
     if rows.is_empty() {
-        return Err(error(2, 1, "path", "the file has a header but no spheres".into()));
+        return Err(error(
+            2,
+            1,
+            "path",
+            "the file has a header but no spheres".into(),
+        ));
     }
     Ok(rows)
 }

@@ -34,22 +34,30 @@ pub struct Fluid {
 /// `[physics]`: which physics the scene asks for.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Physics {
+    /// `inertia`: auto, overdamped or inertial.
     pub inertia: Inertia,
+    /// `rotation`: angular velocities (and rotational inertia).
     pub rotation: bool,
+    /// `contacts`: soft spring contacts.
     pub contacts: bool,
     /// Contact spring constant k (docs/MODEL.md §7).
     pub stiffness: f64,
+    /// `two_dimensional`: motion confined to the x–z plane.
     pub two_dimensional: bool,
+    /// `allow_overlap`: spheres may overlap at t = 0.
     pub allow_overlap: bool,
 }
 
 /// `[run]`.
 #[derive(Clone, Debug, PartialEq)]
 pub struct RunSettings {
+    /// End time.
     pub t_end: f64,
+    /// Time between frames.
     pub output_interval: f64,
     /// Largest position error allowed per step, in a_ref.
     pub tolerance: f64,
+    /// The time integrator asked for.
     pub integrator: Integrator,
 }
 
@@ -61,17 +69,27 @@ pub const DEFAULT_RUN_TOLERANCE: f64 = 1e-6;
 /// A validated scene: spheres in id order (docs/SCENES.md) and settings.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Scene {
+    /// The scene file, for messages.
     pub path: PathBuf,
+    /// `name`.
     pub name: Option<String>,
+    /// `description`.
     pub description: Option<String>,
+    /// `[fluid]`.
     pub fluid: Fluid,
+    /// `[physics]`.
     pub physics: Physics,
+    /// `[solver]`.
     pub solver: SolverSettings,
+    /// `[run]`.
     pub run: RunSettings,
+    /// Centres and radii, in id order.
     pub particles: Particles,
     /// γ_k of every sphere.
     pub density_ratio: Vec<f64>,
+    /// Initial velocity of every sphere.
     pub velocity: Vec<[f64; 3]>,
+    /// Initial angular velocity of every sphere.
     pub angular_velocity: Vec<[f64; 3]>,
 }
 
@@ -92,10 +110,12 @@ impl Scene {
         validate::parse(error::Source { path, text })
     }
 
+    /// Number of spheres.
     pub fn len(&self) -> usize {
         self.particles.len()
     }
 
+    /// Whether the scene has no spheres.
     pub fn is_empty(&self) -> bool {
         self.particles.is_empty()
     }

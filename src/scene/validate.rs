@@ -477,7 +477,11 @@ fn rows_of_file(
     let raw = f.get_ref();
     let relative = raw.path.get_ref();
     if relative.is_empty() {
-        return Err(c.err(raw.path.span(), &format!("{key}.path"), "expected a file name, found \"\""));
+        return Err(c.err(
+            raw.path.span(),
+            &format!("{key}.path"),
+            "expected a file name, found \"\"",
+        ));
     }
     let path = from_file::resolve(c.src.path, relative);
     let room = MAX_SPHERES.saturating_sub(spheres.particles.len() as u64);

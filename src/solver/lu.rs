@@ -74,6 +74,7 @@ impl DenseLu {
         })
     }
 
+    /// Rows (= columns).
     pub fn dim(&self) -> usize {
         self.dim
     }

@@ -48,20 +48,33 @@ impl Preconditioner for Diagonal {
 pub enum SolverError {
     /// GMRES stopped at its iteration cap before reaching its tolerance.
     NoConvergence {
+        /// Iterations done.
         iterations: usize,
+        /// True relative residual reached.
         residual: f64,
+        /// The tolerance asked for.
         tolerance: f64,
     },
     /// The dense matrix would not fit in the memory available.
     OutOfMemory {
+        /// Bytes the matrix needs.
         needed_bytes: u64,
+        /// Bytes the system reports as available.
         available_bytes: u64,
     },
     /// A non-finite number appeared (a singular or corrupted system).
-    NotFinite { iterations: usize },
+    NotFinite {
+        /// Iterations done before it.
+        iterations: usize,
+    },
     /// Dense LU met a pivot that is zero (or non-finite) to working
     /// precision: the matrix is singular.
-    Singular { pivot: usize, dim: usize },
+    Singular {
+        /// The pivot's index.
+        pivot: usize,
+        /// Rows of the matrix.
+        dim: usize,
+    },
 }
 
 impl std::fmt::Display for SolverError {

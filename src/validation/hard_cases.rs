@@ -1,11 +1,13 @@
-//! The hard configurations of issue 7, as scene texts, shared by
+//! The hard configurations, as scene texts, shared by
 //! `tests/hard_cases.rs` (which asserts) and `sediment bench` (which reports
-//! iterations and times, [`super::hard`]). Every scene asks for rotation, so
+//! iterations and times). Every scene asks for rotation, so
 //! the resistance problems are the full 6N ones.
 
 /// A named hard configuration.
 pub struct Case {
+    /// What makes it hard.
     pub name: String,
+    /// The scene as TOML text.
     pub text: String,
 }
 

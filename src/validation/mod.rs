@@ -44,10 +44,13 @@ pub fn stimson_jeffery_speed(l: f64) -> f64 {
 /// `theta` degrees from the vertical (thesis §4.3, figs. 5–11).
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
 pub struct Pair {
+    /// Centre distance, radii.
     pub l: f64,
+    /// Angle of the line of centres from the vertical, degrees.
     pub theta: f64,
     /// Fall speed (positive down) and sideways speed of each sphere.
     pub fall: f64,
+    /// Sideways speed of each sphere.
     pub sideways: f64,
     /// Angular speed of each sphere (0 without rotation).
     pub spin: f64,

@@ -16,7 +16,7 @@
 //! f_k^C = 2^k Σ_q Q_{1,k−q,q}                                      (rotation:    Q₁₀₀ = 1)
 //! ```
 //!
-//! with the recurrences for P, V, Q in [`Multipoles::new`]. The series
+//! with the recurrences for P, V, Q in `Multipoles::new`. The series
 //! converge for s > 2, their terms falling as (2/s)^k: 150 terms are exact to
 //! rounding from l = 2.5 (0.8¹⁵⁰ ≈ 3·10⁻¹⁵) and to 2·10⁻⁸ at l = 2.25.
 
@@ -35,11 +35,17 @@ pub struct Coefficients {
 /// Y^C₁₁ → 1 far apart).
 #[derive(Debug, Clone, Copy)]
 pub struct Perpendicular {
+    /// Y^A₁₁: a sphere's own force–velocity resistance.
     pub y11a: f64,
+    /// Y^A₁₂: the partner's.
     pub y12a: f64,
+    /// Y^B₁₁: torque from own translation.
     pub y11b: f64,
+    /// Y^B₁₂: torque from the partner's translation.
     pub y12b: f64,
+    /// Y^C₁₁: torque from own rotation.
     pub y11c: f64,
+    /// Y^C₁₂: torque from the partner's rotation.
     pub y12c: f64,
 }
 
@@ -48,7 +54,9 @@ pub struct Perpendicular {
 /// positive when the sides facing each other move down.
 #[derive(Debug, Clone, Copy)]
 pub struct SideBySide {
+    /// Fall speed, units of one sphere's Stokes speed.
     pub speed: f64,
+    /// Angular speed of each sphere, U₀/a.
     pub spin: f64,
 }
 
