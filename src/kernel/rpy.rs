@@ -86,10 +86,13 @@ pub fn far<T: Real>(inv_r: T, s: T) -> PairCoefficients<T> {
 /// (docs/MODEL.md §3.1; Zuk, Wajnryb, Mizerski & Szymczak 2014, J. Fluid Mech.
 /// 741 R5, and Wajnryb et al. 2013, J. Fluid Mech. 731 R3):
 ///
-/// $$M^{tt} = \frac{1}{a_i a_j}\Big\{\frac{16r^3(a_i+a_j) - \big((a_i-a_j)^2 + 3r^2\big)^2}{32r^3} I
-///   + \frac{3\big((a_i-a_j)^2 - r^2\big)^2}{32r^3}\hat r\hat r^T\Big\},\qquad
-///   M^{rr} = \frac{3}{4a_i^3a_j^3}\big\{A I + B\hat r\hat r^T\big\},$$
+/// $$M^{tt} = \frac{1}{a_i a_j}\Big\{\frac{16r^3(a_i+a_j) - \big((a_i-a_j)^2 + 3r^2\big)^2}{32r^3} I +
+/// \frac{3\big((a_i-a_j)^2 - r^2\big)^2}{32r^3}\hat r\hat r^T\Big\},\qquad
+/// M^{rr} = \frac{3}{4a_i^3a_j^3}\big\{A I + B\hat r\hat r^T\big\},$$
+///
+///
 /// $$\Omega_i = \frac{3}{8a_i^3a_j}\,\frac{(a_i - a_j + r)^2\,[a_j^2 + 2a_j(a_i + r) - 3(a_i - r)^2]}{8r^2}\, F_j\times\hat r,$$
+///
 /// $$U_i = \frac{3}{8a_j^3a_i}\,\frac{(a_j - a_i + r)^2\,[a_i^2 + 2a_i(a_j + r) - 3(a_j - r)^2]}{8r^2}\, T_j\times\hat r,$$
 /// with $A$ and $B$ of docs/MODEL.md §3.1.
 ///
@@ -136,8 +139,9 @@ pub fn partial_overlap(r: f64, ai: f64, aj: f64) -> PairCoefficients {
 /// (docs/MODEL.md §3.1; Zuk et al. 2014): the pair moves as the larger sphere.
 ///
 /// $$M^{tt} = \frac{I}{\max(a_i, a_j)},\qquad M^{rr} = \frac{3}{4}\frac{I}{\max(a_i, a_j)^3},$$
+///
 /// $$\Omega_i = \frac34 \frac{r}{a_i^3} F_j\times\hat r \ \text{if } a_i > a_j,\qquad
-///   U_i = \frac34 \frac{r}{a_j^3} T_j\times\hat r \ \text{if } a_j > a_i\ \text{(else 0)}.$$
+/// U_i = \frac34 \frac{r}{a_j^3} T_j\times\hat r \ \text{if } a_j > a_i\ \text{(else 0)}.$$
 pub fn nested(r: f64, ai: f64, aj: f64) -> PairCoefficients {
     let big = ai.max(aj);
     PairCoefficients {
