@@ -58,6 +58,15 @@ pub enum Error {
     RunExists {
         /// The directory.
         dir: PathBuf,
+        /// Whether it has a checkpoint to resume from.
+        resumable: bool,
+    },
+    /// A run would write more frames than [`crate::dynamics::simulation::MAX_FRAMES`].
+    TooManyFrames {
+        /// Frames it would write.
+        frames: f64,
+        /// About how many bytes of trajectory.csv that is.
+        bytes: f64,
     },
     /// Another process holds the run directory's lock.
     DirectoryInUse {
@@ -119,11 +128,32 @@ impl fmt::Display for Error {
                 scene.display()
             ),
             Self::Resume { path, why } => write!(f, "{}: {why}", path.display()),
-            Self::RunExists { dir } => write!(
+            Self::RunExists {
+                dir,
+                resumable: true,
+            } => write!(
                 f,
                 "{} already holds a run (trajectory.csv): continue it with --resume, replace it \
                  with --force, or choose another --out",
                 dir.display()
+            ),
+            Self::RunExists {
+                dir,
+                resumable: false,
+            } => write!(
+                f,
+                "{} holds a trajectory.csv but no checkpoint: that run stopped before its first \
+                 frame was saved, so there is nothing to resume; replace it with --force, or \
+                 choose another --out",
+                dir.display()
+            ),
+            Self::TooManyFrames { frames, bytes } => write!(
+                f,
+                "t_end / output_interval asks for {frames:.3e} frames (about {:.1e} GB of \
+                 trajectory.csv), beyond the {} a run may write: raise [run] output_interval or \
+                 lower t_end",
+                bytes / 1e9,
+                crate::dynamics::simulation::MAX_FRAMES
             ),
             Self::DirectoryInUse { dir } => write!(
                 f,

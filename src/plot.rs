@@ -23,7 +23,7 @@ pub fn register_fonts() {
                 _ => dejavu::sans::regular(),
             };
             if register_font("sans-serif", style, font).is_err() {
-                eprintln!("warning: the embedded DejaVu Sans font did not load; plots lack text");
+                say!("warning: the embedded DejaVu Sans font did not load; plots lack text");
             }
         }
     });

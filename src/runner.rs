@@ -9,7 +9,7 @@
 use crate::dynamics::model::Model;
 use crate::dynamics::simulation::{Frame, Outcome, Progress, RunOptions, Simulation};
 use crate::error::Error;
-use crate::output::checkpoint::{Checkpoint, fingerprint};
+use crate::output::checkpoint::{Checkpoint, Saved, fingerprint};
 use crate::output::frames::{
     AppendFile, FrameFormat, TRAJECTORY_HEADER, VtkSeries, write_csv_frame, write_xyz_frame,
 };
@@ -95,7 +95,7 @@ pub fn run(request: &RunRequest, observer: &mut dyn Observer) -> Result<serde_js
     let digest = run_fingerprint(request, &simulation)?;
 
     let (mut progress, mut files, wall_before) = if request.resume {
-        resume(request, &digest)?
+        resume(request, &digest, &simulation)?
     } else {
         start(request, &simulation)?
     };
@@ -110,18 +110,26 @@ pub fn run(request: &RunRequest, observer: &mut dyn Observer) -> Result<serde_js
     let observer = RefCell::new(observer);
     let ((result, progress, files, observer), threads) =
         with_threads("threads", request.threads, move || {
+            // The state after the last frame on the output grid, kept for a
+            // final frame off it (see `Checkpoint::on_grid`).
+            let mut last_on_grid: Option<Saved> = None;
             let result = simulation_ref.advance(
                 &mut progress,
                 |frame, p| {
                     write_frame(&mut files, frame, radius)?;
-                    Checkpoint::new(
-                        digest_ref.clone(),
-                        p.clone(),
-                        files.trajectory.len(),
-                        files.xyz.as_ref().map(AppendFile::len),
-                        wall_before + clock.elapsed().as_secs_f64(),
-                    )
+                    let saved = files.saved(p)?;
+                    let on_grid =
+                        frame.t == frame.index as f64 * simulation_ref.options.output_interval;
+                    Checkpoint {
+                        fingerprint: digest_ref.clone(),
+                        saved: saved.clone(),
+                        on_grid: if on_grid { None } else { last_on_grid.clone() },
+                        wall_seconds: wall_before + clock.elapsed().as_secs_f64(),
+                    }
                     .save(out)?;
+                    if on_grid {
+                        last_on_grid = Some(saved);
+                    }
                     observer.borrow_mut().frame(frame.t, p);
                     Ok(())
                 },
@@ -139,17 +147,20 @@ pub fn run(request: &RunRequest, observer: &mut dyn Observer) -> Result<serde_js
     };
     let mut summary = RunSummary::new(&simulation, &progress, status, wall, threads);
     summary.error = result.as_ref().err().map(ToString::to_string);
-    let summary = write_summary(&request.out, &summary)?;
-    match result? {
+    // The run's own error comes first: a summary that cannot be written
+    // after a failed frame (a full disk) must not hide why the run failed.
+    let written = write_summary(&request.out, &summary);
+    let outcome = result?;
+    let summary = written?;
+    match outcome {
         Outcome::Finished => Ok(summary),
         Outcome::Interrupted => {
-            Checkpoint::new(
-                digest,
-                progress.clone(),
-                files.trajectory.len(),
-                files.xyz.as_ref().map(AppendFile::len),
-                wall,
-            )
+            Checkpoint {
+                fingerprint: digest,
+                saved: files.saved(&progress)?,
+                on_grid: None,
+                wall_seconds: wall,
+            }
             .save(&request.out)?;
             Err(Error::Interrupted {
                 t: progress.t,
@@ -251,7 +262,12 @@ fn run_fingerprint(request: &RunRequest, simulation: &Simulation) -> Result<Stri
     Ok(fingerprint(&[&text, settings.as_bytes()]))
 }
 
-/// A new run: refuses to overwrite one unless `force`.
+/// The files a run writes into its directory, which a new run replaces.
+const RUN_FILES: [&str; 3] = ["summary.json", "checkpoint.json", "trajectory.xyz"];
+
+/// A new run: refuses to overwrite one unless `force`, and with `force`
+/// removes every file of the run it replaces, so that no old summary or
+/// frame sits beside the new ones.
 fn start(
     request: &RunRequest,
     simulation: &Simulation,
@@ -259,13 +275,21 @@ fn start(
     let dir = &request.out;
     let trajectory = dir.join("trajectory.csv");
     if trajectory.exists() && !request.force {
-        return Err(Error::RunExists { dir: dir.clone() });
+        return Err(Error::RunExists {
+            dir: dir.clone(),
+            resumable: Checkpoint::path(dir).exists(),
+        });
     }
-    // A stale checkpoint must not outlive the run it belonged to.
-    let stale = Checkpoint::path(dir);
-    if stale.exists() {
-        std::fs::remove_file(&stale).map_err(Error::io(&stale))?;
+    for name in RUN_FILES {
+        let path = dir.join(name);
+        match std::fs::remove_file(&path) {
+            Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
+                return Err(Error::Io { path, source: e });
+            }
+            _ => {}
+        }
     }
+    VtkSeries::remove(dir)?;
     let files = FrameFiles {
         trajectory: AppendFile::create(&trajectory, TRAJECTORY_HEADER)?,
         xyz: match request.formats.contains(&FrameFormat::Xyz) {
@@ -280,23 +304,55 @@ fn start(
     Ok((simulation.start(), files, 0.0))
 }
 
-/// A resumed run: the checkpoint's progress, frame files cut back to it.
-fn resume(request: &RunRequest, digest: &str) -> Result<(Progress, FrameFiles, f64), Error> {
+/// A resumed run: the checkpoint's state, checked against the simulation,
+/// and the frame files cut back to it. A run that ended with a frame off the
+/// output grid and now goes further continues from the last frame on it.
+fn resume(
+    request: &RunRequest,
+    digest: &str,
+    simulation: &Simulation,
+) -> Result<(Progress, FrameFiles, f64), Error> {
     let dir = &request.out;
     let checkpoint = Checkpoint::load(dir, digest)?;
-    let xyz = match checkpoint.xyz_bytes {
-        Some(length) => Some(AppendFile::reopen(&dir.join("trajectory.xyz"), length)?),
-        None => None,
+    let saved = match checkpoint.on_grid {
+        Some(on_grid) if simulation.options.t_end > checkpoint.saved.progress.t => on_grid,
+        _ => checkpoint.saved,
+    };
+    simulation
+        .check_resumable(&saved.progress)
+        .map_err(|why| Error::Resume {
+            path: Checkpoint::path(dir),
+            why: format!("{why}; start again with --force"),
+        })?;
+    let xyz = match (saved.xyz_bytes, request.formats.contains(&FrameFormat::Xyz)) {
+        (Some(length), true) => Some(AppendFile::reopen(&dir.join("trajectory.xyz"), length)?),
+        _ => None,
     };
     let files = FrameFiles {
-        trajectory: AppendFile::reopen(&dir.join("trajectory.csv"), checkpoint.trajectory_bytes)?,
+        trajectory: AppendFile::reopen(&dir.join("trajectory.csv"), saved.trajectory_bytes)?,
         xyz,
         vtk: match request.formats.contains(&FrameFormat::Vtk) {
-            true => Some(VtkSeries::create(dir, checkpoint.progress.next_frame)?),
+            true => Some(VtkSeries::create(dir, saved.progress.next_frame)?),
             false => None,
         },
     };
-    Ok((checkpoint.progress, files, checkpoint.wall_seconds))
+    Ok((saved.progress, files, checkpoint.wall_seconds))
+}
+
+impl FrameFiles {
+    /// The state `progress` with the files' lengths, synced to disk first
+    /// so that a checkpoint never names bytes the disk does not hold.
+    fn saved(&self, progress: &Progress) -> Result<Saved, Error> {
+        self.trajectory.sync()?;
+        if let Some(xyz) = &self.xyz {
+            xyz.sync()?;
+        }
+        Ok(Saved {
+            progress: progress.clone(),
+            trajectory_bytes: self.trajectory.len(),
+            xyz_bytes: self.xyz.as_ref().map(AppendFile::len),
+        })
+    }
 }
 
 fn write_frame(files: &mut FrameFiles, frame: &Frame, radius: &[f64]) -> Result<(), Error> {

@@ -327,3 +327,162 @@ fn bench_quick_writes_the_whole_report_with_its_plots() {
     assert!(plots >= 7, "{plots} plots");
     assert!(md.contains("Skipped (`--no-python`)"));
 }
+
+// Reliability 2: resource guards and refusals of the command line.
+
+#[test]
+fn absurd_resources_are_refused_at_once() {
+    let dir = std::env::temp_dir().join(format!("sediment-cli-guards-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let scene = dir.join("one.toml");
+    std::fs::write(&scene, "[[particle]]\nposition = [0.0, 0.0, 0.0]\n").unwrap();
+    let s = scene.to_str().unwrap();
+    let out = dir.join("flow.svg");
+    for (args, words) in [
+        (
+            vec!["solve", s, "--threads", "100000"],
+            "--threads must be a whole number from 1 to 1024",
+        ),
+        (
+            vec![
+                "flow",
+                s,
+                "--out",
+                out.to_str().unwrap(),
+                "--grid",
+                "100000",
+            ],
+            "--grid",
+        ),
+        (vec!["solve", "/dev/zero"], "larger than 64 MiB"),
+    ] {
+        let started = std::time::Instant::now();
+        let o = Command::new(env!("CARGO_BIN_EXE_sediment"))
+            .args(&args)
+            .output()
+            .unwrap();
+        assert!(!o.status.success(), "{args:?}");
+        let stderr = String::from_utf8_lossy(&o.stderr);
+        assert!(stderr.contains(words), "{args:?}: {stderr}");
+        assert!(
+            started.elapsed().as_secs() < 10,
+            "{args:?} took {:?}",
+            started.elapsed()
+        );
+    }
+    // A lattice of 10⁸ spheres is refused by its memory estimate, before
+    // any sphere is made.
+    let big = dir.join("big.toml");
+    std::fs::write(
+        &big,
+        "[[lattice]]\ncounts = [1000, 1000, 100]\nspacing = 3.0\n",
+    )
+    .unwrap();
+    let o = Command::new(env!("CARGO_BIN_EXE_sediment"))
+        .args(["solve", big.to_str().unwrap()])
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success());
+    assert!(stderr.contains("GiB to load and solve"), "{stderr}");
+}
+
+#[test]
+fn solve_refuses_non_finite_answers() {
+    let dir = std::env::temp_dir().join(format!("sediment-cli-nan-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    // A radius whose cube underflows: the rotation blocks divide by zero.
+    let tiny = dir.join("tiny.toml");
+    std::fs::write(
+        &tiny,
+        "[physics]\nrotation = true\n[[particle]]\nposition = [0.0, 0.0, 0.0]\nradius = 1e-110\n\
+         [[particle]]\nposition = [5.0, 0.0, 0.0]\n",
+    )
+    .unwrap();
+    // Two identical spheres at one point: the dense matrix is singular.
+    let coincident = dir.join("coincident.toml");
+    std::fs::write(
+        &coincident,
+        "[physics]\nallow_overlap = true\ncontacts = false\n[[particle]]\nposition = [0.0, 0.0, 0.0]\n\
+         [[particle]]\nposition = [0.0, 0.0, 0.0]\n",
+    )
+    .unwrap();
+    for (scene, extra, words) in [
+        (&tiny, vec![], "non-finite"),
+        (
+            &coincident,
+            vec!["--problem", "resistance", "--method", "lu"],
+            "singular",
+        ),
+    ] {
+        let mut args = vec!["solve", scene.to_str().unwrap()];
+        args.extend(extra);
+        let o = Command::new(env!("CARGO_BIN_EXE_sediment"))
+            .args(&args)
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&o.stderr);
+        assert!(
+            !o.status.success(),
+            "{args:?}: {}",
+            String::from_utf8_lossy(&o.stdout)
+        );
+        assert!(stderr.contains(words), "{args:?}: {stderr}");
+        assert!(o.stdout.is_empty(), "nothing printed");
+    }
+}
+
+#[test]
+fn solve_refuses_an_output_that_would_overwrite_the_summary_or_the_scene() {
+    let dir = std::env::temp_dir().join(format!("sediment-cli-clobber-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let scene = dir.join("one.toml");
+    let text = "[[particle]]\nposition = [0.0, 0.0, 0.0]\n";
+    std::fs::write(&scene, text).unwrap();
+    let s = scene.to_str().unwrap();
+    let same = dir.join("out.json");
+    let twice = format!(
+        "{}/../{}/out.json",
+        dir.display(),
+        dir.file_name().unwrap().to_str().unwrap()
+    );
+    for args in [
+        vec![
+            "solve",
+            s,
+            "--output",
+            same.to_str().unwrap(),
+            "--summary",
+            &twice,
+        ],
+        vec!["solve", s, "--output", s],
+    ] {
+        let o = Command::new(env!("CARGO_BIN_EXE_sediment"))
+            .args(&args)
+            .output()
+            .unwrap();
+        assert!(!o.status.success(), "{args:?}");
+        assert!(String::from_utf8_lossy(&o.stderr).contains("another file"));
+    }
+    assert_eq!(std::fs::read_to_string(&scene).unwrap(), text);
+}
+
+#[test]
+fn flow_reports_an_unwritable_plot_as_the_system_does() {
+    let o = Command::new(env!("CARGO_BIN_EXE_sediment"))
+        .args([
+            "flow",
+            "scenarios/square_vertical.toml",
+            "--out",
+            "/nonexistent/dir/flow.png",
+        ])
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success());
+    assert!(
+        stderr.contains("/nonexistent/dir/flow.png: No such file or directory"),
+        "{stderr}"
+    );
+    assert!(!stderr.contains("Os {"), "Rust debug output: {stderr}");
+}

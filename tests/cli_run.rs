@@ -290,7 +290,9 @@ fn kill_9_keeps_every_checkpointed_frame_and_resumes_exactly() {
     // Every frame the checkpoint counts is complete and parses.
     let checkpoint: serde_json::Value =
         serde_json::from_str(&read(&cut.join("checkpoint.json"))).unwrap();
-    let kept = checkpoint["trajectory_bytes"].as_u64().unwrap() as usize;
+    let kept = checkpoint["payload"]["saved"]["trajectory_bytes"]
+        .as_u64()
+        .unwrap() as usize;
     let text = read(&trajectory);
     assert!(text.len() >= kept);
     let lines: Vec<&str> = text[..kept].lines().collect();
@@ -322,4 +324,276 @@ fn an_unwritable_output_directory_fails_before_any_work() {
     assert!(stderr.contains("blocked"), "{stderr}");
     // Nothing ran: the model is announced only once the directory is ready.
     assert!(!stderr.contains("sediment run:"), "{stderr}");
+}
+
+// Reliability 2: each finding of the hostile try, pinned by a test named
+// after what it keeps from happening again.
+
+/// A run of the interrupted runs' cloud into `out`, started and awaited
+/// until its first frame is on disk.
+fn started_run(dir: &Path, out: &Path) -> (String, std::process::Child) {
+    let scene = write_scene(
+        dir,
+        &format!(
+            "[physics]\ninertia = \"overdamped\"\n[run]\nt_end = 60.0\noutput_interval = 0.25\n\
+             [[cloud]]\ncount = {INTERRUPTED_SPHERES}\ncloud_radius = 25.0\nseed = 2\n"
+        ),
+    );
+    let child = Command::new(env!("CARGO_BIN_EXE_sediment"))
+        .args(["run", &scene, "--out", out.to_str().unwrap()])
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let deadline = Instant::now() + Duration::from_secs(120);
+    while !Path::new(&out.join("checkpoint.json")).exists() {
+        assert!(Instant::now() < deadline, "no checkpoint appeared");
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    (scene, child)
+}
+
+#[test]
+fn a_second_run_into_a_directory_in_use_is_refused() {
+    let dir = temp("locked");
+    let out = dir.join("out");
+    let (scene, mut child) = started_run(&dir, &out);
+    let o = sediment(&["run", &scene, "--out", out.to_str().unwrap(), "--force"]);
+    child.kill().unwrap();
+    child.wait().unwrap();
+    assert!(!o.status.success());
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        stderr.contains("in use by another sediment run"),
+        "{stderr}"
+    );
+    // The first run's frames are untouched by the refused one.
+    let text = read(&out.join("trajectory.csv"));
+    assert!(text.starts_with("t,id,x,y,z"));
+    assert!(!text.contains('\0'));
+}
+
+#[test]
+fn a_frame_count_beyond_the_limit_is_refused_before_any_work() {
+    let dir = temp("frames");
+    let scene = write_scene(&dir, SQUARE);
+    let out = dir.join("out");
+    for extra in [vec!["--t-end", "1e20"], vec![]] {
+        let scene = if extra.is_empty() {
+            write_scene(
+                &dir,
+                &SQUARE.replace("output_interval = 2.0", "output_interval = 1e-300"),
+            )
+        } else {
+            scene.clone()
+        };
+        let mut args = vec!["run", &scene, "--out", out.to_str().unwrap(), "--force"];
+        args.extend(extra);
+        let o = sediment(&args);
+        assert!(!o.status.success());
+        let stderr = String::from_utf8_lossy(&o.stderr);
+        assert!(
+            stderr.contains("frames") && stderr.contains("output_interval"),
+            "{stderr}"
+        );
+        assert!(!stderr.contains("done"), "{stderr}");
+    }
+}
+
+#[test]
+fn resuming_past_an_end_off_the_frame_grid_equals_the_whole_run() {
+    let dir = temp("offgrid");
+    let scene = write_scene(&dir, SQUARE);
+    let (whole, part) = (dir.join("whole"), dir.join("part"));
+    assert!(
+        sediment(&["run", &scene, "--out", whole.to_str().unwrap()])
+            .status
+            .success()
+    );
+    let p = part.to_str().unwrap();
+    // t_end = 9 is off the grid of frames every 2: its last frame is at 9.
+    assert!(
+        sediment(&["run", &scene, "--out", p, "--t-end", "9"])
+            .status
+            .success()
+    );
+    assert!(
+        read(&part.join("trajectory.csv"))
+            .lines()
+            .last()
+            .unwrap()
+            .starts_with("9.0,")
+    );
+    let o = sediment(&["run", &scene, "--out", p, "--resume"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(
+        read(&part.join("trajectory.csv")),
+        read(&whole.join("trajectory.csv"))
+    );
+}
+
+#[test]
+fn sigterm_and_sighup_save_a_checkpoint_and_exit_128_plus_the_signal() {
+    for (signal, code) in [("-TERM", 143), ("-HUP", 129), ("-INT", 130)] {
+        let (scene, whole, cut, child) =
+            started_beside_a_whole_run(&format!("signal{code}"), Stdio::piped(), 3);
+        let killed = Command::new("kill")
+            .args([signal, &child.id().to_string()])
+            .status()
+            .unwrap();
+        assert!(killed.success());
+        let o = child.wait_with_output().unwrap();
+        let stderr = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(code), "{signal}: {stderr}");
+        assert!(stderr.contains("--resume"), "{stderr}");
+        assert_eq!(summary(&cut)["status"], "interrupted");
+        resume_equals_whole(&scene, &cut, &whole);
+    }
+}
+
+#[test]
+fn a_stderr_that_cannot_be_written_does_not_panic() {
+    let dir = temp("devfull");
+    let scene = write_scene(&dir, SQUARE);
+    let out = dir.join("out");
+    let full = std::fs::OpenOptions::new()
+        .write(true)
+        .open("/dev/full")
+        .unwrap();
+    let status = Command::new(env!("CARGO_BIN_EXE_sediment"))
+        .args(["run", &scene, "--out", out.to_str().unwrap()])
+        .stderr(full)
+        .status()
+        .unwrap();
+    // A panic exits with 101; the run itself must finish.
+    assert!(status.success(), "{status}");
+    assert_eq!(summary(&out)["status"], "finished");
+}
+
+#[test]
+fn an_edited_checkpoint_is_refused() {
+    let dir = temp("edited");
+    let scene = write_scene(&dir, SQUARE);
+    let out = dir.join("out");
+    let o = out.to_str().unwrap();
+    assert!(
+        sediment(&["run", &scene, "--out", o, "--t-end", "8"])
+            .status
+            .success()
+    );
+    let path = out.join("checkpoint.json");
+    let original = read(&path);
+    // One flipped digit of the saved state.
+    let at = original.find("\"x\":[").unwrap() + 6;
+    let mut edited = original.clone().into_bytes();
+    edited[at] = if edited[at] == b'1' { b'2' } else { b'1' };
+    std::fs::write(&path, &edited).unwrap();
+    let r = sediment(&["run", &scene, "--out", o, "--resume"]);
+    assert!(!r.status.success());
+    assert!(
+        String::from_utf8_lossy(&r.stderr).contains("digest"),
+        "{}",
+        String::from_utf8_lossy(&r.stderr)
+    );
+    // A trajectory changed under the checkpoint so that its length no
+    // longer ends a line.
+    std::fs::write(&path, &original).unwrap();
+    let trajectory = out.join("trajectory.csv");
+    let mut text = read(&trajectory).into_bytes();
+    let last = text.len() - 1;
+    text[last] = b'7';
+    std::fs::write(&trajectory, &text).unwrap();
+    let r = sediment(&["run", &scene, "--out", o, "--resume"]);
+    assert!(!r.status.success());
+    assert!(
+        String::from_utf8_lossy(&r.stderr).contains("end of a line"),
+        "{}",
+        String::from_utf8_lossy(&r.stderr)
+    );
+}
+
+#[test]
+fn force_removes_every_file_of_the_replaced_run() {
+    let dir = temp("force");
+    let scene = write_scene(&dir, SQUARE);
+    let out = dir.join("out");
+    let o = out.to_str().unwrap();
+    assert!(
+        sediment(&["run", &scene, "--out", o, "--format", "xyz,vtk"])
+            .status
+            .success()
+    );
+    assert!(out.join("vtk/frame_000010.vtk").exists());
+    std::fs::write(out.join("notes.txt"), "mine").unwrap();
+    // Replaced by a shorter run without the extra formats, which fails
+    // before its summary would be rewritten... it must leave no old file.
+    assert!(
+        sediment(&["run", &scene, "--out", o, "--force", "--t-end", "4"])
+            .status
+            .success()
+    );
+    assert!(!out.join("trajectory.xyz").exists());
+    assert!(!out.join("vtk/frame_000010.vtk").exists());
+    assert!(!out.join("vtk/frames.vtk.series").exists());
+    assert_eq!(summary(&out)["t_end"], 4.0);
+    assert_eq!(
+        read(&out.join("notes.txt")),
+        "mine",
+        "files not of the run stay"
+    );
+}
+
+#[test]
+fn a_run_killed_before_its_first_checkpoint_is_advised_to_use_force() {
+    let dir = temp("nocheckpoint");
+    let scene = write_scene(&dir, SQUARE);
+    let out = dir.join("out");
+    std::fs::create_dir_all(&out).unwrap();
+    std::fs::write(out.join("trajectory.csv"), "t,id,x,y,z,vx,vy,vz,wx,wy,wz\n").unwrap();
+    let o = out.to_str().unwrap();
+    for extra in [None, Some("--resume")] {
+        let mut args = vec!["run", &scene, "--out", o];
+        args.extend(extra);
+        let r = sediment(&args);
+        assert!(!r.status.success());
+        let stderr = String::from_utf8_lossy(&r.stderr);
+        assert!(
+            stderr.contains("no checkpoint") && stderr.contains("--force"),
+            "{stderr}"
+        );
+    }
+    assert!(
+        sediment(&["run", &scene, "--out", o, "--force"])
+            .status
+            .success()
+    );
+}
+
+#[test]
+fn a_file_size_limit_reports_the_failed_frame_and_leaves_whole_frames() {
+    let dir = temp("ulimit");
+    let scene = write_scene(
+        &dir,
+        &SQUARE.replace("output_interval = 2.0", "output_interval = 0.01"),
+    );
+    let out = dir.join("out");
+    // 16 KiB: the trajectory outgrows it after some tens of frames, while
+    // the summary still fits.
+    let o = Command::new("sh")
+        .args([
+            "-c",
+            &format!(
+                "ulimit -f 16; exec {} run {scene} --out {}",
+                env!("CARGO_BIN_EXE_sediment"),
+                out.display()
+            ),
+        ])
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success());
+    assert_eq!(o.status.code(), Some(1), "killed by a signal? {stderr}");
+    assert!(stderr.contains("trajectory.csv"), "{stderr}");
+    let text = read(&out.join("trajectory.csv"));
+    assert!(text.ends_with('\n'), "a torn last row");
+    assert_eq!((text.lines().count() - 1) % 4, 0, "whole frames only");
 }

@@ -348,3 +348,49 @@ fn resumed_run_repeats_the_uninterrupted_run_exactly() {
         assert_eq!(first, whole, "{inertia}");
     }
 }
+
+/// Reliability 2, finding 8: a checkpoint's state is checked against the
+/// run before it is resumed: its model and size, finite values, a positive
+/// step, a time that fits its frame counter.
+#[test]
+fn a_saved_state_that_cannot_continue_the_run_is_refused() {
+    use sediment::dynamics::simulation::State;
+    let scene = Scene::parse(
+        "[physics]\ninertia = \"overdamped\"\n[run]\noutput_interval = 2.0\n\
+         [[lattice]]\ncounts = [2, 1, 2]\nspacing = 4.0\n",
+        Path::new("square.toml"),
+    )
+    .unwrap();
+    let simulation = Simulation::new(
+        &scene,
+        Model::choose(&scene),
+        RunOptions::from_scene(&scene),
+    )
+    .unwrap();
+    // A state as a checkpoint holds it: after frame 0 (t = 0, next frame 1).
+    let mut good = simulation.start();
+    good.next_frame = 1;
+    assert_eq!(simulation.check_resumable(&good), Ok(()));
+    let refused = |edit: &dyn Fn(&mut sediment::dynamics::simulation::Progress), words: &str| {
+        let mut p = good.clone();
+        edit(&mut p);
+        let why = simulation.check_resumable(&p).unwrap_err();
+        assert!(why.contains(words), "{why}");
+    };
+    refused(
+        &|p| p.state = State::Overdamped { x: vec![0.0; 9] },
+        "9 positions",
+    );
+    refused(&|p| p.h = 0.0, "step");
+    refused(&|p| p.h = f64::NAN, "step");
+    refused(&|p| p.t = 7.0, "frame counter");
+    refused(&|p| p.next_frame = 0, "frame counter");
+    refused(
+        &|p| {
+            if let State::Overdamped { x } = &mut p.state {
+                x[4] = f64::INFINITY;
+            }
+        },
+        "not finite",
+    );
+}

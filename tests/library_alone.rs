@@ -10,7 +10,7 @@ const APPLICATION_CRATES: [&str; 7] = [
     "clap",
     "plotters",
     "indicatif",
-    "ctrlc",
+    "signal-hook",
     "peak_alloc",
     "dejavu",
     "time",

@@ -96,7 +96,7 @@ const MALFORMED: &[(&str, usize, &str, &str)] = &[
     (
         "[[particle]]\nposition = [0.0, 0.0, 0.0]\nradiuss = 1.0\n",
         3,
-        "particle.radiuss",
+        "particle[0].radiuss",
         "unknown field",
     ),
     (
@@ -109,16 +109,16 @@ const MALFORMED: &[(&str, usize, &str, &str)] = &[
     (
         "[[particle]]\nposition = [0.0, 0.0, 0.0]\nradius = \"big\"\n",
         3,
-        "particle.radius",
+        "particle[0].radius",
         "invalid type",
     ),
     (
         "[[particle]]\nposition = [0.0, 0.0]\n",
         2,
-        "particle.position",
+        "particle[0].position",
         "3",
     ),
-    ("[[particle]]\nradius = 1.0\n", 1, "particle", "position"),
+    ("[[particle]]\nradius = 1.0\n", 1, "particle[0]", "position"),
     (
         "[[particle]]\nposition = [nan, 0.0, 0.0]\n",
         2,
@@ -190,7 +190,7 @@ const MALFORMED: &[(&str, usize, &str, &str)] = &[
     (
         "[[lattice]]\ncounts = [4, -2, 4]\nspacing = 5.0\n",
         2,
-        "lattice.counts",
+        "lattice[0].counts",
         "invalid value",
     ),
     (
@@ -231,6 +231,54 @@ const MALFORMED: &[(&str, usize, &str, &str)] = &[
     ),
     ("name = \"nothing\"\n", 1, "", "no spheres"),
     ("[[particle]\nposition = [0.0, 0.0, 0.0]\n", 1, "", ""),
+    // Reliability 2, finding 10: a longer array was cut to its first three.
+    (
+        "[[particle]]\nposition = [0.0, 0.0, 0.0, 0.0]\n",
+        2,
+        "particle[0].position",
+        "expected an array of 3 values, found 4",
+    ),
+    (
+        "[[lattice]]\ncounts = [2, 2, 2, 7]\nspacing = 3.0\n",
+        2,
+        "lattice[0].counts",
+        "found 4",
+    ),
+    (
+        "[[cloud]]\ncount = 3\ncloud_radius = 9.0\nradius_range = [0.5, 1.0, 2.0]\n",
+        4,
+        "cloud[0].radius_range",
+        "expected an array of 2 values, found 3",
+    ),
+    // Finding 11: at 10¹⁶ a_ref from the origin a sphere could not move.
+    (
+        "[[particle]]\nposition = [0.0, 0.0, 0.0]\n[[particle]]\nposition = [0.0, 0.0, 1e16]\n",
+        4,
+        "particle[1].position",
+        "coordinates beyond ±1e9",
+    ),
+    // two_dimensional confines motion to one x–z plane: every sphere on it.
+    (
+        "[physics]\ntwo_dimensional = true\n[[particle]]\nposition = [0.0, 0.0, 0.0]\n\
+         [[particle]]\nposition = [5.0, 1.0, 0.0]\n",
+        6,
+        "particle[1].position",
+        "x–z plane",
+    ),
+    // The smaller points: a duplicate key is named, inside its table, and
+    // an unknown field of the second [[particle]] names that entry.
+    (
+        "[[particle]]\nposition = [0.0, 0.0, 0.0]\nradius = 1.0\nradius = 2.0\n",
+        4,
+        "particle[0].radius",
+        "duplicate key",
+    ),
+    (
+        "[[particle]]\nposition = [0.0, 0.0, 0.0]\n[[particle]]\nposition = [5.0, 0.0, 0.0]\ncolor = 1\n",
+        5,
+        "particle[1].color",
+        "unknown field",
+    ),
 ];
 
 #[test]

@@ -138,7 +138,7 @@ struct Report<'a> {
 
 impl Report<'_> {
     fn section(&mut self, title: &str) {
-        eprintln!(
+        say!(
             "bench: [{:>6.1} s] {title}",
             self.clock.elapsed().as_secs_f64()
         );
@@ -757,7 +757,7 @@ fn scaling_section(
     r.section("Scaling runs: `sediment run`");
     let mut points = Vec::new();
     for &(n, span) in &sets.runs {
-        eprintln!("bench: sediment run, N = {n}, {span} time units");
+        say!("bench: sediment run, N = {n}, {span} time units");
         points.push(run_cloud(n, span, machine.threads, work)?);
     }
     r.text(&format!(

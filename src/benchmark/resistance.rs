@@ -76,7 +76,7 @@ pub fn compare(n: usize, fraction: f64, rotation: bool, paths: &[Path]) -> Vec<S
         let (solution, seconds) = timed(|| solve(&scene, &options));
         let peak_mib = probe.peak_mib();
         let Ok(solution) = solution else {
-            eprintln!("bench: N = {n} {path:?} failed: {:?}", solution.err());
+            say!("bench: N = {n} {path:?} failed: {:?}", solution.err());
             continue;
         };
         let error = reference

@@ -42,12 +42,12 @@ pub fn run(args: BenchArgs) -> Result<(), Error> {
         if args.quick { " --quick" } else { "" },
         args.threads
     );
-    eprintln!("bench: {} set on {}", sets.name, machine.stamp());
+    say!("bench: {} set on {}", sets.name, machine.stamp());
     let (result, _) = with_threads(Some(args.threads), || {
         write(&sets, &machine, &command, &args.out, &work, !args.no_python)
     })?;
     let _ = std::fs::remove_dir_all(&work);
     result?;
-    eprintln!("bench: wrote {}", args.out.join("PERFORMANCE.md").display());
+    say!("bench: wrote {}", args.out.join("PERFORMANCE.md").display());
     Ok(())
 }

@@ -63,6 +63,11 @@ pub struct FlowArgs {
 
 pub fn run(args: FlowArgs) -> Result<(), Error> {
     let mut scene = Scene::load(&args.scene)?;
+    // The outputs are proved writable before any work, so that a bad path
+    // fails at once with the system's own message.
+    for path in std::iter::once(&args.out).chain(&args.csv) {
+        std::fs::File::create(path).map_err(Error::io(path))?;
+    }
     if !(args.at.is_finite() && args.at >= 0.0) {
         return Err(Error::invalid("--at", "a finite time ≥ 0", args.at));
     }
@@ -149,7 +154,7 @@ pub fn run(args: FlowArgs) -> Result<(), Error> {
         path: args.out.clone(),
         source: std::io::Error::other(e.to_string()),
     })?;
-    eprintln!("{} arrows in {}", samples.len(), args.out.display());
+    say!("{} arrows in {}", samples.len(), args.out.display());
     Ok(())
 }
 

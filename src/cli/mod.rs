@@ -7,6 +7,8 @@ mod run;
 mod solve;
 mod validate;
 
+pub use run::received_signal;
+
 use clap::builder::{PossibleValuesParser, TypedValueParser};
 use clap::{Parser, Subcommand};
 use sediment::error::Error;

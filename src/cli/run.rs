@@ -1,7 +1,9 @@
 //! `sediment run SCENE --out DIR`: time integration (docs/SCENES.md,
 //! "sediment run") by the library's [`sediment::runner`], with what a
-//! terminal adds: what was chosen and why, a progress bar, and Ctrl-C that
-//! saves a checkpoint.
+//! terminal adds: what was chosen and why, a progress bar, and signals that
+//! save a checkpoint: SIGINT (Ctrl-C), SIGTERM (what batch schedulers send)
+//! and SIGHUP (a closed terminal) stop the run before its next step, save
+//! it, and exit with 128 + the signal's number (130, 143, 129).
 
 use super::{FAR_FIELDS, METHODS, choice};
 use clap::Args;
@@ -11,8 +13,10 @@ use sediment::error::Error;
 use sediment::output::frames::FrameFormat;
 use sediment::runner::{self, Observer, RunRequest};
 use sediment::scene::{FarField, Integrator, Method};
+use signal_hook::consts::{SIGHUP, SIGINT, SIGTERM, SIGXFSZ};
 use std::path::PathBuf;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::{Arc, LazyLock};
 
 #[derive(Args)]
 pub struct RunArgs {
@@ -57,8 +61,37 @@ pub struct RunArgs {
     accuracy: Option<f64>,
 }
 
-/// Set by Ctrl-C; the time loop checks it before every step.
-static STOP: AtomicBool = AtomicBool::new(false);
+/// The signals that stop a run with a checkpoint.
+const STOPPING: [i32; 3] = [SIGINT, SIGTERM, SIGHUP];
+
+/// The number of the stopping signal received (0: none); the time loop
+/// checks it before every step.
+static SIGNAL: LazyLock<Arc<AtomicUsize>> = LazyLock::new(|| Arc::new(AtomicUsize::new(0)));
+
+/// The stopping signal received, if any: the exit status is 128 + it.
+pub fn received_signal() -> Option<i32> {
+    match SIGNAL.load(Ordering::SeqCst) {
+        0 => None,
+        s => Some(s as i32),
+    }
+}
+
+/// Catches the stopping signals, and SIGXFSZ, so that a write past a file
+/// size limit (`ulimit -f`) fails with an error the run reports instead of
+/// killing the process silently.
+fn catch_signals() {
+    for signal in STOPPING {
+        if let Err(e) =
+            signal_hook::flag::register_usize(signal, Arc::clone(&SIGNAL), signal as usize)
+        {
+            say!("warning: signal {signal} will not save a checkpoint ({e})");
+        }
+    }
+    let ignored = Arc::new(AtomicBool::new(false));
+    if let Err(e) = signal_hook::flag::register(SIGXFSZ, ignored) {
+        say!("warning: a file size limit will end the run without a message ({e})");
+    }
+}
 
 pub fn run(args: RunArgs) -> Result<(), Error> {
     let request = RunRequest {
@@ -75,12 +108,10 @@ pub fn run(args: RunArgs) -> Result<(), Error> {
         far_field: args.far_field,
         accuracy: args.accuracy,
     };
-    if let Err(e) = ctrlc::set_handler(|| STOP.store(true, Ordering::SeqCst)) {
-        eprintln!("warning: Ctrl-C will not save a checkpoint ({e})");
-    }
+    catch_signals();
     let mut terminal = Terminal { bar: None };
     let summary = runner::run(&request, &mut terminal)?;
-    eprintln!(
+    say!(
         "done: t = {} in {} steps ({} rejected), {:.2} s; frames in {}",
         summary["t_reached"].as_f64().unwrap_or(f64::NAN),
         summary["steps_accepted"],
@@ -101,9 +132,10 @@ impl Observer for Terminal {
     fn started(&mut self, simulation: &Simulation, progress: &Progress, resumed: bool) {
         announce(simulation);
         if resumed {
-            eprintln!(
+            say!(
                 "  resuming at t = {} (frame {})",
-                progress.t, progress.next_frame
+                progress.t,
+                progress.next_frame
             );
         }
         let bar = ProgressBar::new(simulation.frame_count());
@@ -125,7 +157,7 @@ impl Observer for Terminal {
     }
 
     fn stop_requested(&self) -> bool {
-        STOP.load(Ordering::SeqCst)
+        received_signal().is_some()
     }
 
     fn finished(&mut self) {
@@ -138,24 +170,26 @@ impl Observer for Terminal {
 /// Says on stderr what the run will model and how.
 fn announce(simulation: &Simulation) {
     let m = &simulation.model;
-    eprintln!(
+    say!(
         "sediment run: {} spheres; model {:?}, rotation {}: {}",
         simulation.len(),
         m.dynamics,
         if m.rotation { "on" } else { "off" },
         m.reason
     );
-    eprintln!(
+    say!(
         "  integrator {:?} ({}), step tolerance {:e}",
-        simulation.scheme, simulation.scheme_reason, simulation.options.tolerance
+        simulation.scheme,
+        simulation.scheme_reason,
+        simulation.options.tolerance
     );
     let f = &simulation.far_field;
     match (f.theta, f.estimated_error) {
-        (Some(theta), Some(error)) => eprintln!(
+        (Some(theta), Some(error)) => say!(
             "  far field: {} (θ = {theta:.3}, order {}, sampled error {error:.1e})",
             f.reason,
             f.order.unwrap_or(0)
         ),
-        _ => eprintln!("  far field: {}", f.reason),
+        _ => say!("  far field: {}", f.reason),
     }
 }

@@ -50,6 +50,7 @@ pub struct SolveArgs {
 }
 
 pub fn run(args: SolveArgs) -> Result<(), Error> {
+    refuse_clobbering(&args)?;
     let scene = Scene::load(&args.scene)?;
     let mut options = SolveOptions::from_scene(&scene);
     options.problem = args.problem;
@@ -74,7 +75,7 @@ pub fn run(args: SolveArgs) -> Result<(), Error> {
         && !options.rotation
         && scene.angular_velocity.iter().flatten().any(|&w| w != 0.0)
     {
-        eprintln!(
+        say!(
             "warning: the scene's angular velocities are ignored without rotation (use --rotation)"
         );
     }
@@ -97,6 +98,45 @@ pub fn run(args: SolveArgs) -> Result<(), Error> {
             .map_err(Error::io(Path::new("<stdout>")))?,
     }
     Ok(())
+}
+
+/// Refuses an `--output` that is the `--summary` or the scene itself: one
+/// would silently overwrite the other.
+fn refuse_clobbering(args: &SolveArgs) -> Result<(), Error> {
+    let named = [
+        ("--output", args.output.as_deref()),
+        ("--summary", args.summary.as_deref()),
+        ("the scene", Some(args.scene.as_path())),
+    ];
+    for (i, (a, pa)) in named.iter().enumerate() {
+        for (b, pb) in &named[i + 1..] {
+            if let (Some(pa), Some(pb)) = (pa, pb)
+                && same_file(pa, pb)
+            {
+                return Err(Error::invalid(
+                    *a,
+                    format!("another file than {b}"),
+                    pa.display(),
+                ));
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Whether two paths name one file: compared after resolving their
+/// directories (the files themselves need not exist yet).
+fn same_file(a: &Path, b: &Path) -> bool {
+    let resolve = |p: &Path| {
+        let dir = p
+            .parent()
+            .filter(|d| !d.as_os_str().is_empty())
+            .unwrap_or(Path::new("."));
+        dir.canonicalize()
+            .ok()
+            .map(|d| d.join(p.file_name().unwrap_or_default()))
+    };
+    a == b || matches!((resolve(a), resolve(b)), (Some(x), Some(y)) if x == y)
 }
 
 fn write_file(path: &Path, bytes: &[u8]) -> Result<(), Error> {

@@ -245,15 +245,15 @@ fn validate(out: &Path) -> Result<(), Error> {
         .iter()
         .find(|p| p.l == 4.0 && p.theta == 45.0)
         .map_or(f64::NAN, |p| p.tilt);
-    println!("tilt at l = 4, θ = 45°: {tilt:.3}° (thesis: about 3.7°)");
+    show!("tilt at l = 4, θ = 45°: {tilt:.3}° (thesis: about 3.7°)");
     if square.len() >= 2 && cube.len() >= 2 {
-        println!(
+        show!(
             "period exponents: vertical square d^{:.2} (thesis ≈ 2.8), cube d^{:.2} (thesis ≈ 2)",
             power_fit(&square).0,
             power_fit(&cube).0
         );
     }
-    println!("tables and plots in {}", out.display());
+    show!("tables and plots in {}", out.display());
     Ok(())
 }
 

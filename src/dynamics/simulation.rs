@@ -141,6 +141,15 @@ impl RunOptions {
     }
 }
 
+/// The most frames a run may write: `t_end / output_interval` beyond this
+/// is a typing slip (`output_interval = 1e-9`, `--t-end 1e20`) that would
+/// fill a disk or overflow the frame counter, refused before any work.
+pub const MAX_FRAMES: u64 = 10_000_000;
+
+/// About how many bytes a sphere's row of trajectory.csv takes (11 numbers
+/// in shortest round-trip form), for the estimate in the refusal.
+const CSV_ROW_BYTES: f64 = 200.0;
+
 /// A step below this fraction of the current time scale (1 + t) is taken as
 /// the controller failing: at 1e-12 the step is within a few thousand ulps
 /// of `t` and a position update would be lost in rounding.
@@ -201,6 +210,13 @@ impl<'a> Simulation<'a> {
                 });
             }
         };
+        let frames = options.t_end / options.output_interval + 2.0;
+        if frames > MAX_FRAMES as f64 {
+            return Err(Error::TooManyFrames {
+                frames,
+                bytes: frames * scene.len() as f64 * CSV_ROW_BYTES,
+            });
+        }
         let blocks = Blocks::from_rotation(model.rotation);
         let (far_field, first) = choose_far_field(scene, &options.solver, blocks);
         let inertia = match model.dynamics {
@@ -241,6 +257,64 @@ impl<'a> Simulation<'a> {
     /// Whether the scene has no spheres.
     pub fn is_empty(&self) -> bool {
         self.system.is_empty()
+    }
+
+    /// Whether `progress` (from a checkpoint) can continue this run: a
+    /// state of this model and size, finite, with a positive step, at a
+    /// time that fits its frame counter. `Err` says what is wrong.
+    pub fn check_resumable(&self, progress: &Progress) -> Result<(), String> {
+        let n = self.len();
+        let velocities = self.blocks.dim(n);
+        let (x, v) = match (&progress.state, self.model.dynamics) {
+            (State::Overdamped { x }, Dynamics::Overdamped) => (x, None),
+            (State::Inertial(s), Dynamics::Inertial) => (&s.x, Some(&s.v)),
+            _ => return Err("the saved state is of another model".into()),
+        };
+        if x.len() != 3 * n || v.is_some_and(|v| v.len() != velocities) {
+            return Err(format!(
+                "the saved state has {} positions{} where the scene has {n} spheres",
+                x.len(),
+                v.map_or(String::new(), |v| format!(" and {} velocities", v.len()))
+            ));
+        }
+        if !x
+            .iter()
+            .chain(v.into_iter().flatten())
+            .all(|c| c.is_finite())
+        {
+            return Err("the saved state is not finite".into());
+        }
+        if !(progress.h.is_finite() && progress.h > 0.0) {
+            return Err(format!(
+                "the saved step {} is not a positive number",
+                progress.h
+            ));
+        }
+        // The time of a checkpoint lies after its last frame ((k − 1) Δ, or a
+        // final frame before it) and before the next one (k Δ).
+        let (t, k, dt) = (
+            progress.t,
+            progress.next_frame as f64,
+            self.options.output_interval,
+        );
+        let fits = progress.next_frame >= 1
+            && t.is_finite()
+            && t >= 0.0
+            && t > (k - 2.0) * dt
+            && t < k * dt;
+        if !fits {
+            return Err(format!(
+                "the saved time {t} does not fit its frame counter {} (frames every {dt})",
+                progress.next_frame
+            ));
+        }
+        if !(1..=START_COLUMNS).contains(&progress.columns) {
+            return Err(format!(
+                "the saved extrapolation columns {} are out of range",
+                progress.columns
+            ));
+        }
+        Ok(())
     }
 
     /// Frames written by a complete run: t = 0, every `output_interval`, and

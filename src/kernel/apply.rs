@@ -4,6 +4,7 @@
 //! their pairs through [`add_pair_velocity`] (docs/MODEL.md §3).
 
 use super::rpy::pair;
+use nalgebra::Vector3;
 
 /// Adds to `u` (and, given a torque, to `w`) the velocity and angular
 /// velocity that source `j` of radius `aj`, at offset `d = x_i − x_j` from
@@ -17,7 +18,10 @@ use super::rpy::pair;
 ///
 /// with the coefficients of [`pair`] in whichever regime `r = |d|` falls.
 /// Concentric spheres (`r = 0`) have no line of centres: `r̂ = 0` leaves the
-/// isotropic parts alone, which is the nested form's limit.
+/// isotropic parts alone, which is the nested form's limit. The blocks are
+/// applied as matrices ([`super::PairCoefficients::tt`] and its kin) and
+/// added to `u` and `w` in this order, which the direct sum's results
+/// have always had.
 #[inline]
 pub fn add_pair_velocity(
     d: [f64; 3],
@@ -28,20 +32,16 @@ pub fn add_pair_velocity(
     u: &mut [f64; 3],
     w: &mut [f64; 3],
 ) {
-    let r = dot(d, d).sqrt();
-    let rhat = if r > 0.0 {
-        [d[0] / r, d[1] / r, d[2] / r]
-    } else {
-        [0.0; 3]
-    };
+    let d = Vector3::from(d);
+    let r = d.norm();
+    let rhat = if r > 0.0 { d / r } else { d };
     let c = pair(r, ai, aj);
-    add_scaled(u, c.tt_iso, f);
-    add_scaled(u, c.tt_dyad * dot(rhat, f), rhat);
+    let f = Vector3::from(f);
+    add(u, &(c.tt(&rhat) * f));
     if let Some(t) = t {
-        add_scaled(u, c.tr_cross, cross(t, rhat));
-        add_scaled(w, c.rt_cross, cross(f, rhat));
-        add_scaled(w, c.rr_iso, t);
-        add_scaled(w, c.rr_dyad * dot(rhat, t), rhat);
+        let t = Vector3::from(t);
+        add(u, &(c.tr(&rhat) * t));
+        add(w, &(c.rt(&rhat) * f + c.rr(&rhat) * t));
     }
 }
 
@@ -56,20 +56,8 @@ pub fn field_velocity(d: [f64; 3], aj: f64, f: [f64; 3]) -> [f64; 3] {
     u
 }
 
-fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-}
-
-fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [
-        a[1] * b[2] - a[2] * b[1],
-        a[2] * b[0] - a[0] * b[2],
-        a[0] * b[1] - a[1] * b[0],
-    ]
-}
-
-fn add_scaled(out: &mut [f64; 3], c: f64, v: [f64; 3]) {
+fn add(out: &mut [f64; 3], v: &Vector3<f64>) {
     for k in 0..3 {
-        out[k] += c * v[k];
+        out[k] += v[k];
     }
 }

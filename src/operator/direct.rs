@@ -201,12 +201,15 @@ fn add_overlapping<const ROTATION: bool>(
     for &j in partners {
         let d = [xi[0] - p.x[j], xi[1] - p.y[j], xi[2] - p.z[j]];
         let t = ROTATION.then(|| triple(&input[3 * n..], j));
-        let (mut u, mut w) = ([0.0; 3], [0.0; 3]);
-        kernel::add_pair_velocity(d, ai, p.radius[j], triple(input, j), t, &mut u, &mut w);
-        for k in 0..3 {
-            sums.u[k] += u[k];
-            sums.w[k] += w[k];
-        }
+        kernel::add_pair_velocity(
+            d,
+            ai,
+            p.radius[j],
+            triple(input, j),
+            t,
+            &mut sums.u,
+            &mut sums.w,
+        );
     }
 }
 

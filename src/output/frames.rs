@@ -50,18 +50,32 @@ impl AppendFile {
     /// Reopens `path`, cut back to `length` bytes (what a checkpoint saw).
     pub fn reopen(path: &Path, length: u64) -> Result<Self, Error> {
         let mut file = OpenOptions::new()
+            .read(true)
             .write(true)
             .open(path)
             .map_err(|e| io_error(path, e))?;
         let actual = file.metadata().map_err(|e| io_error(path, e))?.len();
+        let refuse = |why: String| Error::Resume {
+            path: path.to_path_buf(),
+            why: format!("{why}: the file was changed since; start the run again with --force"),
+        };
         if actual < length {
-            return Err(Error::Resume {
-                path: path.to_path_buf(),
-                why: format!(
-                    "holds {actual} bytes but the checkpoint expects at least {length}: \
-                     the file was changed since; start the run again without --resume"
-                ),
-            });
+            return Err(refuse(format!(
+                "holds {actual} bytes but the checkpoint expects at least {length}"
+            )));
+        }
+        // A frame ends with a line end: a length that cuts a line would
+        // leave a torn row under the resumed frames.
+        if length > 0 {
+            let mut last = [0u8];
+            file.seek(SeekFrom::Start(length - 1))
+                .and_then(|_| std::io::Read::read_exact(&mut file, &mut last))
+                .map_err(|e| io_error(path, e))?;
+            if last[0] != b'\n' {
+                return Err(refuse(format!(
+                    "the checkpoint's length {length} does not fall on the end of a line"
+                )));
+            }
         }
         file.set_len(length).map_err(|e| io_error(path, e))?;
         file.seek(SeekFrom::End(0)).map_err(|e| io_error(path, e))?;
@@ -82,16 +96,27 @@ impl AppendFile {
         self.length == 0
     }
 
-    /// Writes what `write` produces, flushes it, and counts it.
+    /// Forces every frame written so far to the disk, so that a checkpoint
+    /// naming this length never outlives the bytes it counts.
+    pub fn sync(&self) -> Result<(), Error> {
+        self.out.sync_data().map_err(|e| io_error(&self.path, e))
+    }
+
+    /// Writes what `write` produces in one write and counts it. A write that
+    /// fails part-way (a full disk, a file size limit) is cut back to the
+    /// last whole frame before the error is returned, so the file never
+    /// holds a torn row.
     fn append(
         &mut self,
         write: impl FnOnce(&mut Vec<u8>) -> std::io::Result<()>,
     ) -> Result<(), Error> {
         let mut bytes = Vec::new();
         write(&mut bytes).expect("writing to memory cannot fail");
-        self.out
-            .write_all(&bytes)
-            .map_err(|e| io_error(&self.path, e))?;
+        if let Err(e) = self.out.write_all(&bytes) {
+            let _ = self.out.set_len(self.length);
+            let _ = self.out.seek(SeekFrom::Start(self.length));
+            return Err(io_error(&self.path, e));
+        }
         self.length += bytes.len() as u64;
         Ok(())
     }
@@ -192,6 +217,24 @@ impl VtkSeries {
             entries.truncate(frames as usize);
         }
         Ok(Self { dir, entries })
+    }
+
+    /// Removes the VTK frames and index of a run in `run_dir` (a run being
+    /// replaced), leaving any other file there alone.
+    pub fn remove(run_dir: &Path) -> Result<(), Error> {
+        let dir = run_dir.join("vtk");
+        let Ok(entries) = std::fs::read_dir(&dir) else {
+            return Ok(());
+        };
+        for entry in entries.flatten() {
+            let name = entry.file_name();
+            let name = name.to_string_lossy();
+            let ours = name == VTK_SERIES || (name.starts_with("frame_") && name.ends_with(".vtk"));
+            if ours {
+                std::fs::remove_file(entry.path()).map_err(Error::io(&entry.path()))?;
+            }
+        }
+        Ok(())
     }
 
     /// Writes `frame` and adds it to the index.

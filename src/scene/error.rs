@@ -70,11 +70,20 @@ impl Source<'_> {
         let mut bare = error.clone();
         bare.set_input(None);
         let rendered = bare.to_string();
+        let at = span.clone().map_or(0, |s| s.start);
         let key = rendered
             .lines()
             .find_map(|l| l.strip_prefix("in `").and_then(|k| k.strip_suffix('`')))
-            .map(str::to_owned)
-            .or_else(|| span.clone().and_then(|s| self.key_on_line(s.start)));
+            .map(|k| self.indexed(k, at))
+            .or_else(|| {
+                // toml names no key (a duplicate key, a syntax error): the
+                // key written on the line, inside the table it stands in.
+                let key = self.key_on_line(at)?;
+                Some(match self.table_at(at) {
+                    Some(table) => format!("{table}.{key}"),
+                    None => key,
+                })
+            });
         // An unknown key is named in full: `particle.radiuss`, not `particle`.
         let unknown = error
             .message()
@@ -93,11 +102,66 @@ impl Source<'_> {
         }
     }
 
+    /// `key` as toml reports it (`particle.radius`) with the index of the
+    /// array-of-tables entry that offset `at` lies in (`particle[2].radius`).
+    fn indexed(&self, key: &str, at: usize) -> String {
+        let (head, rest) = key.split_once('.').unwrap_or((key, ""));
+        match self.table_at(at) {
+            Some(table) if table.starts_with(&format!("{head}[")) && !head.contains('[') => {
+                if rest.is_empty() {
+                    table
+                } else {
+                    format!("{table}.{rest}")
+                }
+            }
+            _ => key.to_owned(),
+        }
+    }
+
+    /// The table that byte offset `at` lies in, from the last header before
+    /// it: `fluid`, or `particle[2]` for the third `[[particle]]`.
+    fn table_at(&self, at: usize) -> Option<String> {
+        let at = at.min(self.text.len());
+        let line_end = self.text[at..]
+            .find('\n')
+            .map_or(self.text.len(), |i| at + i);
+        let before = &self.text[..line_end];
+        let header = before.lines().rev().find_map(|l| {
+            let l = l.trim();
+            l.strip_prefix("[[")
+                .and_then(|h| h.strip_suffix("]]"))
+                .map(|h| (h.trim(), true))
+                .or_else(|| {
+                    l.strip_prefix('[')
+                        .and_then(|h| h.strip_suffix(']'))
+                        .map(|h| (h.trim(), false))
+                })
+        })?;
+        match header {
+            (name, true) => {
+                let count = before
+                    .lines()
+                    .filter(|l| {
+                        l.trim()
+                            .strip_prefix("[[")
+                            .and_then(|h| h.strip_suffix("]]"))
+                            .is_some_and(|h| h.trim() == name)
+                    })
+                    .count();
+                Some(format!("{name}[{}]", count.saturating_sub(1)))
+            }
+            (name, false) => Some(name.to_owned()),
+        }
+    }
+
     /// The `key` of a `key = value` line that contains byte offset `at`.
     fn key_on_line(&self, at: usize) -> Option<String> {
         let at = at.min(self.text.len());
         let start = self.text[..at].rfind('\n').map_or(0, |i| i + 1);
-        let line = &self.text[start..at];
+        let end = self.text[at..]
+            .find('\n')
+            .map_or(self.text.len(), |i| at + i);
+        let line = &self.text[start..end];
         let (key, _) = line.split_once('=')?;
         let key = key.trim();
         (!key.is_empty()).then(|| key.to_owned())

@@ -99,7 +99,28 @@ pub enum Integrator {
     ImplicitDrag,
 }
 
-pub type Vec3 = Spanned<[f64; 3]>;
+pub type Vec3 = Spanned<Fixed<f64, 3>>;
+
+/// An array of exactly `N` values: serde's own arrays take the first `N`
+/// elements of a longer one and drop the rest without a word
+/// (`position = [0, 0, 0, 7]`), so the length is checked here.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Fixed<T, const N: usize>(pub [T; N]);
+
+impl<'de, T: Deserialize<'de> + Copy + Default, const N: usize> Deserialize<'de> for Fixed<T, N> {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let values = Vec::<T>::deserialize(d)?;
+        if values.len() != N {
+            return Err(serde::de::Error::custom(format!(
+                "expected an array of {N} values, found {}",
+                values.len()
+            )));
+        }
+        let mut out = [T::default(); N];
+        out.copy_from_slice(&values);
+        Ok(Self(out))
+    }
+}
 
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -114,7 +135,7 @@ pub struct RawParticle {
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RawLattice {
-    pub counts: Spanned<[u32; 3]>,
+    pub counts: Spanned<Fixed<u32, 3>>,
     pub spacing: Spanned<f64>,
     pub center: Option<Vec3>,
     pub radius: Option<Spanned<f64>>,
@@ -128,7 +149,7 @@ pub struct RawCloud {
     pub cloud_radius: Spanned<f64>,
     pub center: Option<Vec3>,
     pub radius: Option<Spanned<f64>>,
-    pub radius_range: Option<Spanned<[f64; 2]>>,
+    pub radius_range: Option<Spanned<Fixed<f64, 2>>>,
     pub min_gap: Option<Spanned<f64>>,
     pub seed: Option<u64>,
     pub density_ratio: Option<Spanned<f64>>,

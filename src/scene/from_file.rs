@@ -20,6 +20,9 @@ pub struct Row {
     pub angular_velocity: [f64; 3],
 }
 
+/// The longest row considered, for the bound on how much of a file is read.
+const MAX_ROW_BYTES: u64 = 1024;
+
 /// The columns a file may have.
 const COLUMNS: [&str; 12] = [
     "x",
@@ -52,12 +55,33 @@ pub fn read(
         key: Some(format!("{key}.{what}")),
         message,
     };
-    let text = std::fs::read_to_string(path).map_err(|e| SceneError {
+    let unreadable = |message: String| SceneError {
         path: path.to_path_buf(),
         position: None,
         key: Some(format!("{key}.path")),
-        message: format!("cannot read the sphere file: {e}"),
-    })?;
+        message,
+    };
+    // A row is at least six bytes ("0,0,0\n"): a file longer than the rows
+    // there is room for, times a generous row length, is refused unread.
+    let limit = max_rows.saturating_mul(MAX_ROW_BYTES);
+    let mut bytes = Vec::new();
+    std::io::Read::read_to_end(
+        &mut std::io::Read::take(
+            std::fs::File::open(path)
+                .map_err(|e| unreadable(format!("cannot read the sphere file: {e}")))?,
+            limit.saturating_add(1),
+        ),
+        &mut bytes,
+    )
+    .map_err(|e| unreadable(format!("cannot read the sphere file: {e}")))?;
+    if bytes.len() as u64 > limit {
+        return Err(unreadable(format!(
+            "the file is longer than {limit} bytes, more than the {max_rows} spheres the scene \
+             has room for"
+        )));
+    }
+    let text = String::from_utf8(bytes)
+        .map_err(|e| unreadable(format!("the sphere file is not UTF-8 text: {e}")))?;
     let mut lines = text.lines().enumerate().map(|(k, l)| (k + 1, l));
     let Some((_, header)) = lines.next() else {
         return Err(error(

@@ -13,6 +13,7 @@ pub use format::{FarField, Inertia, Integrator, Method};
 
 use crate::particles::Particles;
 pub use crate::settings::SolverSettings;
+use std::io::Read;
 use std::path::{Path, PathBuf};
 
 /// The contact spring constant used when a scene gives none: force per
@@ -66,6 +67,10 @@ pub struct RunSettings {
 /// ~1e-2 a_ref, well below the RPY approximation's own error near contact.
 pub const DEFAULT_RUN_TOLERANCE: f64 = 1e-6;
 
+/// The largest scene file read: far more than any hand-written scene, and a
+/// bound on what `solve /dev/zero` reads before it is refused.
+pub const MAX_SCENE_BYTES: u64 = 64 << 20;
+
 /// A validated scene: spheres in id order (docs/SCENES.md) and settings.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Scene {
@@ -94,14 +99,29 @@ pub struct Scene {
 }
 
 impl Scene {
-    /// Reads and validates the scene file at `path`.
+    /// Reads and validates the scene file at `path`, refusing one larger
+    /// than [`MAX_SCENE_BYTES`] (or endless, as `/dev/zero`) before reading
+    /// it all.
     pub fn load(path: &Path) -> Result<Self, SceneError> {
-        let text = std::fs::read_to_string(path).map_err(|e| SceneError {
+        let refuse = |message: String| SceneError {
             path: path.to_path_buf(),
             position: None,
             key: None,
-            message: format!("cannot read the scene file: {e}"),
-        })?;
+            message,
+        };
+        let mut bytes = Vec::new();
+        std::fs::File::open(path)
+            .and_then(|f| f.take(MAX_SCENE_BYTES + 1).read_to_end(&mut bytes))
+            .map_err(|e| refuse(format!("cannot read the scene file: {e}")))?;
+        if bytes.len() as u64 > MAX_SCENE_BYTES {
+            return Err(refuse(format!(
+                "the scene file is larger than {} MiB: give large configurations as a CSV \
+                 file with [[from_file]]",
+                MAX_SCENE_BYTES >> 20
+            )));
+        }
+        let text = String::from_utf8(bytes)
+            .map_err(|e| refuse(format!("the scene file is not UTF-8 text: {e}")))?;
         Self::parse(&text, path)
     }
 

@@ -2,7 +2,7 @@
 //! overlap check, each failure naming the file, line and key.
 
 use super::error::{SceneError, Source};
-use super::format::{Inertia, RawCloud, RawFromFile, RawLattice, RawScene};
+use super::format::{Inertia, RawCloud, RawFromFile, RawLattice, RawScene, Vec3};
 use super::from_file;
 use super::generate;
 use super::{
@@ -112,8 +112,8 @@ impl Checker<'_> {
         }
     }
 
-    fn vec3(&self, v: &Spanned<[f64; 3]>, key: &str) -> Result<[f64; 3]> {
-        let x = *v.get_ref();
+    fn vec3(&self, v: &Vec3, key: &str) -> Result<[f64; 3]> {
+        let x = v.get_ref().0;
         if x.iter().all(|c| c.is_finite()) {
             Ok(x)
         } else {
@@ -125,13 +125,30 @@ impl Checker<'_> {
         }
     }
 
-    fn opt_vec3(&self, v: &Option<Spanned<[f64; 3]>>, key: &str) -> Result<[f64; 3]> {
+    fn opt_vec3(&self, v: &Option<Vec3>, key: &str) -> Result<[f64; 3]> {
         v.as_ref().map_or(Ok([0.0; 3]), |v| self.vec3(v, key))
     }
 
-    /// Refuses a generator that would take the scene past [`MAX_SPHERES`].
+    /// Refuses a generator that would take the scene past [`MAX_SPHERES`],
+    /// or past the memory available, before anything is allocated.
     fn room_for(&self, have: u64, more: u64, span: Range<usize>, key: &str) -> Result<()> {
-        if have.saturating_add(more) > MAX_SPHERES {
+        let total = have.saturating_add(more);
+        let needed = total.saturating_mul(BYTES_PER_SPHERE);
+        if let Some(available) =
+            crate::memory::meminfo_bytes("MemAvailable:").filter(|&available| needed > available)
+        {
+            return Err(self.err(
+                span,
+                key,
+                format!(
+                    "{total} spheres need about {:.1} GiB to load and solve ({BYTES_PER_SPHERE} \
+                     bytes each), and the system has {:.1} GiB available",
+                    needed as f64 / GIB,
+                    available as f64 / GIB
+                ),
+            ));
+        }
+        if total > MAX_SPHERES {
             return Err(self.err(
                 span,
                 key,
@@ -154,6 +171,14 @@ impl Checker<'_> {
 /// cap costs no real scene and turns an absurd count into an error instead
 /// of an allocation failure.
 pub const MAX_SPHERES: u64 = 100_000_000;
+
+/// Memory a sphere needs to be loaded, checked and solved for: measured,
+/// `sediment solve` of a 10⁶-sphere lattice (tree far field, 2 threads)
+/// peaks at 766 MB resident. A scene that needs more than the system has
+/// available is refused before its spheres are made.
+pub const BYTES_PER_SPHERE: u64 = 800;
+
+const GIB: f64 = (1u64 << 30) as f64;
 
 pub fn parse(src: Source<'_>) -> Result<Scene> {
     let raw: RawScene = toml::from_str(src.text).map_err(|e| src.toml_error(e))?;
@@ -215,6 +240,10 @@ pub fn parse(src: Source<'_>) -> Result<Scene> {
                       [[from_file]]"
                 .into(),
         });
+    }
+    reject_unresolvable(&c, &spheres)?;
+    if physics.two_dimensional {
+        reject_off_plane(&c, &spheres)?;
     }
     if !physics.allow_overlap {
         reject_overlaps(&c, &spheres)?;
@@ -339,7 +368,7 @@ fn lattice(
 ) -> Result<()> {
     let key = format!("lattice[{k}]");
     let raw = l.get_ref();
-    let counts = *raw.counts.get_ref();
+    let counts = raw.counts.get_ref().0;
     if counts.contains(&0) {
         return Err(c.err(
             raw.counts.span(),
@@ -414,7 +443,7 @@ fn cloud(
             ));
         }
         (_, Some(range)) => {
-            let [lo, hi] = *range.get_ref();
+            let [lo, hi] = range.get_ref().0;
             let range_key = format!("{key}.radius_range");
             if !(lo.is_finite() && hi.is_finite() && lo > 0.0 && lo <= hi) {
                 return Err(c.err(
@@ -484,7 +513,11 @@ fn rows_of_file(
         ));
     }
     let path = from_file::resolve(c.src.path, relative);
-    let room = MAX_SPHERES.saturating_sub(spheres.particles.len() as u64);
+    let fits =
+        crate::memory::meminfo_bytes("MemAvailable:").map_or(MAX_SPHERES, |m| m / BYTES_PER_SPHERE);
+    let room = MAX_SPHERES
+        .min(fits)
+        .saturating_sub(spheres.particles.len() as u64);
     for row in from_file::read(&path, &key, gamma_ref, room)? {
         spheres.push(
             row.centre,
@@ -500,6 +533,70 @@ fn rows_of_file(
         );
     }
     Ok(())
+}
+
+/// The error about sphere `i`, named where it came from: its table in the
+/// scene, or its row of a `[[from_file]]` file.
+fn sphere_error(c: &Checker, spheres: &Spheres, i: usize, message: String) -> SceneError {
+    let origin = &spheres.origin[i];
+    match &origin.row {
+        Some((path, line)) => SceneError {
+            path: path.clone(),
+            position: Some((*line, 1)),
+            key: Some(origin.key.clone()),
+            message,
+        },
+        None => c.err(origin.span.clone(), &origin.key, message),
+    }
+}
+
+/// The largest coordinate a scene may use. Double precision resolves
+/// `|x| · 2⁻⁵²`: at 10⁹ that is 2·10⁻⁷ a_ref, below the default step
+/// tolerance (10⁻⁶ a_ref), while at 10¹⁵ a step's displacement is rounded
+/// away by several percent and from 10¹⁶ the spheres cannot move at all.
+pub const MAX_COORDINATE: f64 = 1e9;
+
+/// Refuses centres so far from the origin that their motion (and their
+/// distances) would be lost in rounding.
+fn reject_unresolvable(c: &Checker, spheres: &Spheres) -> Result<()> {
+    let p = &spheres.particles;
+    let far = (0..p.len()).find(|&k| {
+        [p.x[k], p.y[k], p.z[k]]
+            .iter()
+            .any(|v| v.abs() > MAX_COORDINATE)
+    });
+    match far {
+        None => Ok(()),
+        Some(k) => Err(sphere_error(
+            c,
+            spheres,
+            k,
+            format!(
+                "sphere {k} is at ({}, {}, {}): coordinates beyond ±{MAX_COORDINATE:e} a_ref lose \
+                 the spheres' motion in rounding; move the scene toward the origin",
+                p.x[k], p.y[k], p.z[k]
+            ),
+        )),
+    }
+}
+
+/// With `two_dimensional`, every sphere must lie in the one x–z plane the
+/// motion is confined to: that of sphere 0.
+fn reject_off_plane(c: &Checker, spheres: &Spheres) -> Result<()> {
+    let y = &spheres.particles.y;
+    match (1..y.len()).find(|&k| y[k] != y[0]) {
+        None => Ok(()),
+        Some(k) => Err(sphere_error(
+            c,
+            spheres,
+            k,
+            format!(
+                "[physics] two_dimensional confines motion to the x–z plane y = {} of sphere 0, \
+                 but sphere {k} is at y = {}: put every sphere on that plane",
+                y[0], y[k]
+            ),
+        )),
+    }
 }
 
 fn reject_overlaps(c: &Checker, spheres: &Spheres) -> Result<()> {
@@ -524,13 +621,5 @@ fn reject_overlaps(c: &Checker, spheres: &Spheres) -> Result<()> {
         o.distance,
         a[o.i] + a[o.j]
     );
-    match &oi.row {
-        Some((path, line)) => Err(SceneError {
-            path: path.clone(),
-            position: Some((*line, 1)),
-            key: Some(oi.key.clone()),
-            message,
-        }),
-        None => Err(c.err(oi.span.clone(), &oi.key, message)),
-    }
+    Err(sphere_error(c, spheres, o.i, message))
 }
