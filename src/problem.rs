@@ -3,7 +3,7 @@
 //! (a solve by GMRES or dense LU).
 
 use crate::error::Error;
-use crate::forces::{ContactStats, ExternalForces};
+use crate::forces::{ContactStats, ExternalForces, Loads};
 use crate::operator::far_field::{FarFieldChoice, FarFieldReport, Operator};
 use crate::operator::{Blocks, DenseMobility, DirectMobility};
 use crate::particles::Particles;
@@ -33,6 +33,9 @@ pub struct SolveOptions {
     pub rotation: bool,
     /// Method, far field, accuracy and GMRES parameters.
     pub solver: SolverSettings,
+    /// Loads that replace the weights and contacts of the mobility problem
+    /// (`sediment solve --loads`).
+    pub loads: Option<Loads>,
 }
 
 impl SolveOptions {
@@ -43,6 +46,7 @@ impl SolveOptions {
             problem: Problem::Mobility,
             rotation: scene.physics.rotation,
             solver: scene.solver.clone(),
+            loads: None,
         }
     }
 }
@@ -94,10 +98,18 @@ pub fn solve(scene: &Scene, options: &SolveOptions) -> Result<Solution, Error> {
     let dim = blocks.dim(n);
     match options.problem {
         Problem::Mobility => {
-            let mut loads = vec![0.0; dim];
-            let (forces, ContactStats { pairs, max_overlap }) =
-                ExternalForces::of_scene(scene).at(&scene.particles);
-            loads[..3 * n].copy_from_slice(&forces);
+            let (loads, ContactStats { pairs, max_overlap }) = match &options.loads {
+                Some(given) => (
+                    given.generalised(blocks.rotation()),
+                    ContactStats::default(),
+                ),
+                None => {
+                    let mut loads = vec![0.0; dim];
+                    let (forces, stats) = ExternalForces::of_scene(scene).at(&scene.particles);
+                    loads[..3 * n].copy_from_slice(&forces);
+                    (loads, stats)
+                }
+            };
             let (velocities, mut stats) =
                 apply_mobility(&scene.particles, blocks, &options.solver, &loads)?;
             (stats.contact_pairs, stats.max_overlap) = (pairs, max_overlap);

@@ -486,3 +486,74 @@ fn flow_reports_an_unwritable_plot_as_the_system_does() {
     );
     assert!(!stderr.contains("Os {"), "Rust debug output: {stderr}");
 }
+
+/// `--loads FILE`: arbitrary forces and torques in place of the weights,
+/// the same through the dense matrix, the direct sum and (to its accuracy)
+/// the tree; a malformed file names its line and column.
+#[test]
+fn solve_with_loads_from_a_file_checks_every_operator() {
+    let dir = std::env::temp_dir().join(format!("sediment-cli-loads-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let scene = dir.join("cloud.toml");
+    std::fs::write(
+        &scene,
+        "[[cloud]]\ncount = 400\ncloud_radius = 20.0\nradius_range = [0.5, 1.5]\nseed = 3\n",
+    )
+    .unwrap();
+    let loads = dir.join("loads.csv");
+    let mut text = String::from("id,fx,fy,fz,tx,ty,tz\n");
+    // Rows in reverse order, loads pseudo-random in every direction.
+    for k in (0..400u64).rev() {
+        let v: Vec<f64> = (0..6)
+            .map(|c| (((k * 6 + c) * 2_654_435_761 % 1_000_003) as f64 / 1_000_003.0) - 0.5)
+            .collect();
+        text += &format!(
+            "{k},{},{},{},{},{},{}\n",
+            v[0], v[1], v[2], v[3], v[4], v[5]
+        );
+    }
+    std::fs::write(&loads, &text).unwrap();
+    let s = scene.to_str().unwrap();
+    let l = loads.to_str().unwrap();
+    let table = |extra: &[&str]| -> Vec<Vec<f64>> {
+        let mut args = vec!["solve", s, "--loads", l];
+        args.extend(extra);
+        let o = sediment(&args);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        String::from_utf8(o.stdout)
+            .unwrap()
+            .lines()
+            .skip(1)
+            .map(|r| r.split(',').map(|v| v.parse().unwrap()).collect())
+            .collect()
+    };
+    let dense = table(&["--method", "lu"]);
+    let direct = table(&["--far-field", "exact"]);
+    let tree = table(&["--far-field", "tree", "--accuracy", "1e-4"]);
+    let error = |a: &[Vec<f64>], b: &[Vec<f64>]| {
+        let (mut d, mut n) = (0.0, 0.0);
+        for (ra, rb) in a.iter().zip(b) {
+            for c in 5..11 {
+                d += (ra[c] - rb[c]).powi(2);
+                n += rb[c].powi(2);
+            }
+        }
+        (d / n).sqrt()
+    };
+    // The loads as given, rotation turned on by the torques.
+    assert_eq!(dense[399][11..17].len(), 6);
+    assert!(
+        dense.iter().any(|r| r[8] != 0.0),
+        "angular velocities computed"
+    );
+    // Dense and direct sum the same terms in other orders: rounding.
+    assert!(error(&direct, &dense) < 1e-13, "{}", error(&direct, &dense));
+    // The tree within its asked accuracy (checked on 64 sampled spheres,
+    // so the whole may exceed it slightly: a factor 2 of margin).
+    assert!(error(&tree, &dense) < 2e-4, "{}", error(&tree, &dense));
+
+    std::fs::write(&loads, "id,fx,fy,fz\n0,1,2\n").unwrap();
+    let o = sediment(&["solve", s, "--loads", l]);
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("loads.csv:2:1"));
+}

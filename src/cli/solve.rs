@@ -41,6 +41,11 @@ pub struct SolveArgs {
     /// Worker threads (default: all cores).
     #[arg(long)]
     threads: Option<usize>,
+    /// The mobility problem with these loads (CSV `id,fx,fy,fz` or
+    /// `id,fx,fy,fz,tx,ty,tz`, forces and torques on the fluid) in place of
+    /// weights and contacts; torques turn rotation on.
+    #[arg(long, conflicts_with = "problem")]
+    loads: Option<PathBuf>,
     /// Write the CSV here instead of to stdout.
     #[arg(long)]
     output: Option<PathBuf>,
@@ -71,6 +76,20 @@ pub fn run(args: SolveArgs) -> Result<(), Error> {
         settings.gmres.max_iterations = m;
     }
     options.rotation = (options.rotation || args.rotation) && !args.no_rotation;
+    if let Some(path) = &args.loads {
+        let loads = sediment::forces::read_loads(path, scene.len())?;
+        if loads.torques.is_some() {
+            if args.no_rotation {
+                return Err(Error::invalid(
+                    "--no-rotation",
+                    "absent when the loads have torques",
+                    path.display(),
+                ));
+            }
+            options.rotation = true;
+        }
+        options.loads = Some(loads);
+    }
     if options.problem == Problem::Resistance
         && !options.rotation
         && scene.angular_velocity.iter().flatten().any(|&w| w != 0.0)

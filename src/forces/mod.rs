@@ -1,10 +1,12 @@
 //! The external forces on the spheres (docs/MODEL.md §7): buoyant
-//! weights and soft contacts. Both the instant problems ([`crate::problem`])
+//! weights and soft contacts, or loads read from a file. Both the instant problems ([`crate::problem`])
 //! and the equations of motion ([`crate::dynamics`]) take them from here.
 
 pub mod contacts;
+pub mod loads;
 
 pub use contacts::{ContactStats, add_contact_forces};
+pub use loads::{Loads, read_loads};
 
 use crate::particles::Particles;
 use crate::scene::Scene;
