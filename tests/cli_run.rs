@@ -89,9 +89,10 @@ fn run_streams_the_fixed_trajectory_and_a_summary() {
     assert_eq!(read(&out.join("trajectory.csv")), csv);
 }
 
-#[test]
-fn a_shorter_run_resumed_to_the_end_equals_the_whole_run() {
-    let dir = temp("extend");
+/// SQUARE run whole into `whole`, and into `part` to `t_end`, then
+/// resumed there to the scene's end: returns both directories.
+fn whole_and_resumed(name: &str, t_end: &str) -> (PathBuf, PathBuf) {
+    let dir = temp(name);
     let scene = write_scene(&dir, SQUARE);
     let (whole, part) = (dir.join("whole"), dir.join("part"));
     assert!(
@@ -101,19 +102,34 @@ fn a_shorter_run_resumed_to_the_end_equals_the_whole_run() {
     );
     let p = part.to_str().unwrap();
     assert!(
-        sediment(&["run", &scene, "--out", p, "--t-end", "8"])
+        sediment(&["run", &scene, "--out", p, "--t-end", t_end])
             .status
             .success()
     );
+    let last = read(&part.join("trajectory.csv"))
+        .lines()
+        .last()
+        .unwrap()
+        .to_owned();
+    assert!(last.starts_with(&format!("{t_end}.0,")), "{last}");
     let o = sediment(&["run", &scene, "--out", p, "--resume"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    (whole, part)
+}
+
+#[test]
+fn a_shorter_run_resumed_to_the_end_equals_the_whole_run() {
+    let (whole, part) = whole_and_resumed("extend", "8");
     assert_eq!(
         read(&part.join("trajectory.csv")),
         read(&whole.join("trajectory.csv"))
     );
     // A changed scene is not resumed.
-    let other = write_scene(&dir, &SQUARE.replace("spacing = 4.0", "spacing = 5.0"));
-    let o = sediment(&["run", &other, "--out", p, "--resume"]);
+    let other = write_scene(
+        part.parent().unwrap(),
+        &SQUARE.replace("spacing = 4.0", "spacing = 5.0"),
+    );
+    let o = sediment(&["run", &other, "--out", part.to_str().unwrap(), "--resume"]);
     assert!(!o.status.success());
     assert!(String::from_utf8_lossy(&o.stderr).contains("differ"));
 }
@@ -401,30 +417,9 @@ fn a_frame_count_beyond_the_limit_is_refused_before_any_work() {
 
 #[test]
 fn resuming_past_an_end_off_the_frame_grid_equals_the_whole_run() {
-    let dir = temp("offgrid");
-    let scene = write_scene(&dir, SQUARE);
-    let (whole, part) = (dir.join("whole"), dir.join("part"));
-    assert!(
-        sediment(&["run", &scene, "--out", whole.to_str().unwrap()])
-            .status
-            .success()
-    );
-    let p = part.to_str().unwrap();
-    // t_end = 9 is off the grid of frames every 2: its last frame is at 9.
-    assert!(
-        sediment(&["run", &scene, "--out", p, "--t-end", "9"])
-            .status
-            .success()
-    );
-    assert!(
-        read(&part.join("trajectory.csv"))
-            .lines()
-            .last()
-            .unwrap()
-            .starts_with("9.0,")
-    );
-    let o = sediment(&["run", &scene, "--out", p, "--resume"]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    // t_end = 9 is off the grid of frames every 2: its last frame is at 9,
+    // which the whole run does not have.
+    let (whole, part) = whole_and_resumed("offgrid", "9");
     assert_eq!(
         read(&part.join("trajectory.csv")),
         read(&whole.join("trajectory.csv"))
