@@ -1,5 +1,6 @@
 //! The matrix-free direct product `U = M F` for N = 1000, 5000, 20000, with
-//! translation only (3N) and with rotation (6N), on 2 threads.
+//! translation only (3N) and with rotation (6N), on 2 threads, with every
+//! vector path this processor runs (AVX-512, AVX2, portable) side by side.
 //!
 //! `cargo bench --bench matvec`; pair interactions per second = N² / time.
 
@@ -7,6 +8,7 @@ mod common;
 
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use sediment::operator::{Blocks, DirectMobility};
+use sediment::simd::Path;
 use sediment::solver::LinearOperator;
 use std::hint::black_box;
 
@@ -23,10 +25,15 @@ fn direct_product(c: &mut Criterion) {
                 .collect();
             let mut y = vec![0.0; op.dim()];
             group.throughput(Throughput::Elements((n * n) as u64));
-            let label = if blocks.rotation() { "6N" } else { "3N" };
-            group.bench_with_input(BenchmarkId::new(label, n), &n, |b, _| {
-                b.iter(|| op.apply(black_box(&x), black_box(&mut y)))
-            });
+            for asked in [Path::Avx512, Path::Avx2, Path::Portable] {
+                if Path::select(asked) != asked {
+                    continue;
+                }
+                let label = format!("{}/{asked:?}", if blocks.rotation() { "6N" } else { "3N" });
+                group.bench_with_input(BenchmarkId::new(label, n), &n, |b, _| {
+                    b.iter(|| op.apply(black_box(&x), black_box(&mut y)))
+                });
+            }
         }
     }
     group.finish();

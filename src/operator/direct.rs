@@ -17,7 +17,7 @@ use super::{Blocks, Mobility};
 use crate::kernel::{self, far};
 use crate::neighbors::OverlapLists;
 use crate::particles::Particles;
-use crate::simd::{Portable4, Real, Vector, WIDTH};
+use crate::simd::{Path, Portable4, Real, Vector, WIDTH};
 use crate::solver::LinearOperator;
 use rayon::prelude::*;
 use std::sync::Mutex;
@@ -292,7 +292,20 @@ fn targets_avx2<const ROTATION: bool>(
     targets::<crate::simd::Avx2, ROTATION>(op, loads, input, first, u, w)
 }
 
-/// Runs [`targets`] with the best vector type this processor supports.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma,avx512f,avx512vl")]
+fn targets_avx512<const ROTATION: bool>(
+    op: &DirectMobility,
+    loads: &[LoadBlock],
+    input: &[f64],
+    first: usize,
+    u: &mut [f64],
+    w: &mut [f64],
+) {
+    targets::<crate::simd::Avx512, ROTATION>(op, loads, input, first, u, w)
+}
+
+/// Runs [`targets`] with the vector type of this process ([`Path::current`]).
 fn targets_dispatch<const ROTATION: bool>(
     op: &DirectMobility,
     loads: &[LoadBlock],
@@ -301,12 +314,14 @@ fn targets_dispatch<const ROTATION: bool>(
     u: &mut [f64],
     w: &mut [f64],
 ) {
-    #[cfg(target_arch = "x86_64")]
-    if crate::simd::Avx2::available() {
-        // SAFETY: the processor supports AVX2 and FMA, checked just above.
-        return unsafe { targets_avx2::<ROTATION>(op, loads, input, first, u, w) };
+    match Path::current() {
+        // SAFETY: `Path::current` names only a path the processor supports.
+        #[cfg(target_arch = "x86_64")]
+        Path::Avx512 => unsafe { targets_avx512::<ROTATION>(op, loads, input, first, u, w) },
+        #[cfg(target_arch = "x86_64")]
+        Path::Avx2 => unsafe { targets_avx2::<ROTATION>(op, loads, input, first, u, w) },
+        _ => targets::<Portable4, ROTATION>(op, loads, input, first, u, w),
     }
-    targets::<Portable4, ROTATION>(op, loads, input, first, u, w)
 }
 
 impl LinearOperator for DirectMobility {

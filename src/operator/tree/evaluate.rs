@@ -10,7 +10,7 @@ use crate::kernel::{self, self_rotation, self_translation};
 use crate::neighbors::OverlapLists;
 use crate::operator::direct::{Accumulator, FAR_AWAY, LoadBlock, SourceBlock, Target, accumulate};
 use crate::particles::Particles;
-use crate::simd::{Portable4, Vector, WIDTH};
+use crate::simd::{Path, Portable4, Vector, WIDTH};
 use crate::solver::LinearOperator;
 use rayon::prelude::*;
 
@@ -128,14 +128,23 @@ impl TreeMobility {
             .collect()
     }
 
-    /// Runs [`Self::leaf_sums`] with the best vector type of this processor.
+    /// Runs [`Self::leaf_sums`] with the vector type of this process
+    /// ([`Path::current`]).
     fn leaf_sums_dispatch(&self, l: usize, load: &Prepared) -> Vec<Sums> {
-        #[cfg(target_arch = "x86_64")]
-        if crate::simd::Avx2::available() {
-            // SAFETY: the processor supports AVX2 and FMA, checked just above.
-            return unsafe { self.leaf_sums_avx2(l, load) };
+        match Path::current() {
+            // SAFETY: `Path::current` names only a path the processor supports.
+            #[cfg(target_arch = "x86_64")]
+            Path::Avx512 => unsafe { self.leaf_sums_avx512(l, load) },
+            #[cfg(target_arch = "x86_64")]
+            Path::Avx2 => unsafe { self.leaf_sums_avx2(l, load) },
+            _ => self.leaf_sums_blocks::<Portable4>(l, load),
         }
-        self.leaf_sums_blocks::<Portable4>(l, load)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma,avx512f,avx512vl")]
+    fn leaf_sums_avx512(&self, l: usize, load: &Prepared) -> Vec<Sums> {
+        self.leaf_sums_blocks::<crate::simd::Avx512>(l, load)
     }
 
     #[cfg(target_arch = "x86_64")]
