@@ -2,9 +2,9 @@
 //! blocks) serves scalar code and explicit SIMD code alike.
 //!
 //! [`Real`] is implemented by `f64` (exact `1/√x`, unfused arithmetic: the
-//! reference) and by four-lane vectors: [`Portable4`] everywhere, and on
-//! x86-64 AVX2 + FMA vectors (with AVX-512's inverse square root where the
-//! processor has it) used only behind a run-time feature check, [`Path`].
+//! reference) and by eight-lane vectors: [`Portable`] everywhere, and on
+//! x86-64 two AVX2 + FMA registers or one AVX-512 register, used only
+//! behind a run-time feature check, [`Path`].
 
 use std::ops::{Add, Mul, Neg, Sub};
 
@@ -44,7 +44,7 @@ impl Real for f64 {
 }
 
 /// Lanes of the vector types.
-pub const WIDTH: usize = 4;
+pub const WIDTH: usize = 8;
 
 /// A vector of [`WIDTH`] doubles loaded from and summed back to memory.
 pub trait Vector: Real {
@@ -56,13 +56,13 @@ pub trait Vector: Real {
     fn sum(self) -> f64;
 }
 
-/// Four f64 lanes in plain Rust: the portable fallback.
+/// Eight f64 lanes in plain Rust: the portable fallback.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Portable4([f64; WIDTH]);
+pub struct Portable([f64; WIDTH]);
 
 macro_rules! lanewise {
     ($trait:ident, $method:ident, $op:tt) => {
-        impl $trait for Portable4 {
+        impl $trait for Portable {
             type Output = Self;
             #[inline(always)]
             fn $method(self, o: Self) -> Self {
@@ -75,7 +75,7 @@ lanewise!(Add, add, +);
 lanewise!(Sub, sub, -);
 lanewise!(Mul, mul, *);
 
-impl Neg for Portable4 {
+impl Neg for Portable {
     type Output = Self;
     #[inline(always)]
     fn neg(self) -> Self {
@@ -83,7 +83,7 @@ impl Neg for Portable4 {
     }
 }
 
-impl Real for Portable4 {
+impl Real for Portable {
     #[inline(always)]
     fn splat(x: f64) -> Self {
         Self([x; WIDTH])
@@ -104,7 +104,7 @@ impl Real for Portable4 {
     }
 }
 
-impl Vector for Portable4 {
+impl Vector for Portable {
     #[inline(always)]
     fn load(values: &[f64; WIDTH]) -> Self {
         Self(*values)
@@ -115,7 +115,8 @@ impl Vector for Portable4 {
     }
     #[inline(always)]
     fn sum(self) -> f64 {
-        (self.0[0] + self.0[1]) + (self.0[2] + self.0[3])
+        let l = self.0;
+        ((l[0] + l[1]) + (l[2] + l[3])) + ((l[4] + l[5]) + (l[6] + l[7]))
     }
 }
 
@@ -127,12 +128,12 @@ impl Vector for Portable4 {
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
 #[repr(u8)]
 pub enum Path {
-    /// [`Portable4`]: plain Rust, every processor.
+    /// [`Portable`]: plain Rust, every processor.
     Portable = 0,
     /// `Avx2`: AVX2 + FMA, `1/√x` by the correctly rounded square root and
     /// divide.
     Avx2 = 1,
-    /// `Avx512`: the same four lanes with AVX-512F/VL's `vrsqrt14pd`
+    /// `Avx512`: one AVX-512 register, `1/√x` by the `vrsqrt14pd`
     /// estimate refined by two Newton steps.
     Avx512 = 2,
 }
@@ -195,8 +196,8 @@ pub use x86::{Avx2, Avx512};
 
 #[cfg(target_arch = "x86_64")]
 mod x86 {
-    //! Four f64 lanes in an AVX2 register, with FMA; the AVX-512 variant
-    //! differs only in its inverse square root.
+    //! Eight f64 lanes: two AVX2 registers with FMA, or one AVX-512
+    //! register with its inverse square root estimate.
     //!
     //! SAFETY (for every `unsafe` block below): a value of these types
     //! exists only inside code that runs after its `available` returned
@@ -207,137 +208,186 @@ mod x86 {
     use std::arch::x86_64::*;
     use std::ops::{Add, Mul, Neg, Sub};
 
-    macro_rules! four_lanes {
-        ($name:ident, $doc:literal) => {
-            #[derive(Clone, Copy, Debug)]
-            #[doc = $doc]
-            pub struct $name(__m256d);
+    /// Eight f64 lanes in two AVX2 registers.
+    #[derive(Clone, Copy, Debug)]
+    pub struct Avx2([__m256d; 2]);
 
-            impl Add for $name {
-                type Output = Self;
-                #[inline(always)]
-                fn add(self, o: Self) -> Self {
-                    Self(unsafe { _mm256_add_pd(self.0, o.0) })
-                }
-            }
-
-            impl Sub for $name {
-                type Output = Self;
-                #[inline(always)]
-                fn sub(self, o: Self) -> Self {
-                    Self(unsafe { _mm256_sub_pd(self.0, o.0) })
-                }
-            }
-
-            impl Mul for $name {
-                type Output = Self;
-                #[inline(always)]
-                fn mul(self, o: Self) -> Self {
-                    Self(unsafe { _mm256_mul_pd(self.0, o.0) })
-                }
-            }
-
-            impl Neg for $name {
-                type Output = Self;
-                #[inline(always)]
-                fn neg(self) -> Self {
-                    Self(unsafe { _mm256_xor_pd(self.0, _mm256_set1_pd(-0.0)) })
-                }
-            }
-
-            impl Vector for $name {
-                #[inline(always)]
-                fn load(values: &[f64; WIDTH]) -> Self {
-                    Self(unsafe { _mm256_loadu_pd(values.as_ptr()) })
-                }
-                #[inline(always)]
-                fn store(self) -> [f64; WIDTH] {
-                    let mut lanes = [0.0; WIDTH];
-                    unsafe { _mm256_storeu_pd(lanes.as_mut_ptr(), self.0) };
-                    lanes
-                }
-                #[inline(always)]
-                fn sum(self) -> f64 {
-                    let lanes = self.store();
-                    (lanes[0] + lanes[1]) + (lanes[2] + lanes[3])
-                }
-            }
-        };
-    }
-
-    four_lanes!(Avx2, "Four f64 lanes in an AVX2 register.");
-    four_lanes!(
-        Avx512,
-        "Four f64 lanes in an AVX2 register, with AVX-512F/VL's inverse square root."
-    );
+    /// Eight f64 lanes in one AVX-512 register.
+    #[derive(Clone, Copy, Debug)]
+    pub struct Avx512(__m512d);
 
     impl Avx2 {
         /// Whether this processor has AVX2 and FMA.
         pub fn available() -> bool {
             is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma")
         }
-    }
 
-    impl Avx512 {
-        /// Whether this processor has AVX2, FMA, AVX-512F and AVX-512VL.
-        pub fn available() -> bool {
-            Avx2::available()
-                && is_x86_feature_detected!("avx512f")
-                && is_x86_feature_detected!("avx512vl")
+        #[inline(always)]
+        fn each(self, o: Self, f: impl Fn(__m256d, __m256d) -> __m256d) -> Self {
+            Self([f(self.0[0], o.0[0]), f(self.0[1], o.0[1])])
         }
     }
 
-    /// The operations both types share but for the inverse square root.
-    macro_rules! real {
-        ($name:ident, $inv_sqrt:expr) => {
-            impl Real for $name {
+    impl Avx512 {
+        /// Whether this processor has AVX2, FMA and AVX-512F.
+        pub fn available() -> bool {
+            Avx2::available() && is_x86_feature_detected!("avx512f")
+        }
+    }
+
+    macro_rules! binary {
+        ($trait:ident, $method:ident, $avx2:ident, $avx512:ident) => {
+            impl $trait for Avx2 {
+                type Output = Self;
                 #[inline(always)]
-                fn splat(x: f64) -> Self {
-                    Self(unsafe { _mm256_set1_pd(x) })
+                fn $method(self, o: Self) -> Self {
+                    self.each(o, |a, b| unsafe { $avx2(a, b) })
                 }
+            }
+            impl $trait for Avx512 {
+                type Output = Self;
                 #[inline(always)]
-                fn mul_add(self, b: Self, c: Self) -> Self {
-                    Self(unsafe { _mm256_fmadd_pd(self.0, b.0, c.0) })
-                }
-                #[inline(always)]
-                fn keep_where_ge(self, a: Self, b: Self) -> Self {
-                    Self(unsafe { _mm256_and_pd(self.0, _mm256_cmp_pd::<_CMP_GE_OQ>(a.0, b.0)) })
-                }
-                #[inline(always)]
-                fn inv_sqrt(self) -> Self {
-                    let f: fn(__m256d) -> __m256d = $inv_sqrt;
-                    Self(f(self.0))
+                fn $method(self, o: Self) -> Self {
+                    Self(unsafe { $avx512(self.0, o.0) })
                 }
             }
         };
     }
+    binary!(Add, add, _mm256_add_pd, _mm512_add_pd);
+    binary!(Sub, sub, _mm256_sub_pd, _mm512_sub_pd);
+    binary!(Mul, mul, _mm256_mul_pd, _mm512_mul_pd);
 
-    // `1 / √x` with the correctly rounded vector square root and divide.
-    // (A single-precision `vrsqrtps` estimate refined by three Newton steps
-    // was measured 1.4× slower on the Zen-class cores this was first tuned
-    // on; see docs/PERFORMANCE_HISTORY.md.) `x = 0` gives +∞, which callers
-    // mask.
-    real!(Avx2, |x| unsafe {
-        _mm256_div_pd(_mm256_set1_pd(1.0), _mm256_sqrt_pd(x))
-    });
-
-    // `1 / √x` from `vrsqrt14pd` (relative error below 2⁻¹⁴) and two Newton
-    // steps `y ← y (3/2 − (x/2) y²)`, each squaring the error: below 2⁻⁵⁶
-    // in exact arithmetic, a few ulp with rounding. `x = 0` gives NaN,
-    // which callers mask (they keep only lanes with x ≥ (a_i + a_j)² > 0).
-    real!(Avx512, |x| unsafe { rsqrt_newton(x) });
-
-    #[inline]
-    #[target_feature(enable = "avx2,fma,avx512f,avx512vl")]
-    fn rsqrt_newton(x: __m256d) -> __m256d {
-        let half = _mm256_mul_pd(x, _mm256_set1_pd(0.5));
-        let three_halves = _mm256_set1_pd(1.5);
-        let mut y = _mm256_rsqrt14_pd(x);
-        for _ in 0..2 {
-            let yy = _mm256_mul_pd(y, y);
-            y = _mm256_mul_pd(y, _mm256_fnmadd_pd(half, yy, three_halves));
+    impl Neg for Avx2 {
+        type Output = Self;
+        #[inline(always)]
+        fn neg(self) -> Self {
+            self.each(self, |a, _| unsafe {
+                _mm256_xor_pd(a, _mm256_set1_pd(-0.0))
+            })
         }
-        y
+    }
+
+    impl Neg for Avx512 {
+        type Output = Self;
+        #[inline(always)]
+        fn neg(self) -> Self {
+            // The sign bit flipped in the integer domain (AVX-512F alone has
+            // no floating-point xor).
+            Self(unsafe {
+                _mm512_castsi512_pd(_mm512_xor_si512(
+                    _mm512_castpd_si512(self.0),
+                    _mm512_set1_epi64(i64::MIN),
+                ))
+            })
+        }
+    }
+
+    impl Real for Avx2 {
+        #[inline(always)]
+        fn splat(x: f64) -> Self {
+            let v = unsafe { _mm256_set1_pd(x) };
+            Self([v, v])
+        }
+        #[inline(always)]
+        fn mul_add(self, b: Self, c: Self) -> Self {
+            Self([0, 1].map(|h| unsafe { _mm256_fmadd_pd(self.0[h], b.0[h], c.0[h]) }))
+        }
+        #[inline(always)]
+        fn keep_where_ge(self, a: Self, b: Self) -> Self {
+            Self([0, 1].map(|h| unsafe {
+                _mm256_and_pd(self.0[h], _mm256_cmp_pd::<_CMP_GE_OQ>(a.0[h], b.0[h]))
+            }))
+        }
+        /// `1 / √x` with the correctly rounded vector square root and
+        /// divide. (A single-precision `vrsqrtps` estimate refined by three
+        /// Newton steps was measured 1.4× slower on the Zen-class cores this
+        /// was first tuned on; see docs/PERFORMANCE_HISTORY.md.) `x = 0`
+        /// gives +∞, which callers mask.
+        #[inline(always)]
+        fn inv_sqrt(self) -> Self {
+            Self(
+                self.0
+                    .map(|x| unsafe { _mm256_div_pd(_mm256_set1_pd(1.0), _mm256_sqrt_pd(x)) }),
+            )
+        }
+    }
+
+    impl Real for Avx512 {
+        #[inline(always)]
+        fn splat(x: f64) -> Self {
+            Self(unsafe { _mm512_set1_pd(x) })
+        }
+        #[inline(always)]
+        fn mul_add(self, b: Self, c: Self) -> Self {
+            Self(unsafe { _mm512_fmadd_pd(self.0, b.0, c.0) })
+        }
+        #[inline(always)]
+        fn keep_where_ge(self, a: Self, b: Self) -> Self {
+            Self(unsafe { _mm512_maskz_mov_pd(_mm512_cmp_pd_mask::<_CMP_GE_OQ>(a.0, b.0), self.0) })
+        }
+        /// `1 / √x` from `vrsqrt14pd` (relative error below 2⁻¹⁴) and two
+        /// Newton steps `y ← y (3/2 − (x/2) y²)`, each squaring the error:
+        /// below 2⁻⁵⁶ in exact arithmetic, a few ulp with rounding. `x = 0`
+        /// gives NaN, which callers mask (they keep only lanes with
+        /// x ≥ (a_i + a_j)² > 0).
+        #[inline(always)]
+        fn inv_sqrt(self) -> Self {
+            Self(unsafe {
+                let half = _mm512_mul_pd(self.0, _mm512_set1_pd(0.5));
+                let three_halves = _mm512_set1_pd(1.5);
+                let mut y = _mm512_rsqrt14_pd(self.0);
+                for _ in 0..2 {
+                    let yy = _mm512_mul_pd(y, y);
+                    y = _mm512_mul_pd(y, _mm512_fnmadd_pd(half, yy, three_halves));
+                }
+                y
+            })
+        }
+    }
+
+    /// The lanes' sum in a fixed order, pairwise.
+    #[inline(always)]
+    fn pairwise(l: [f64; WIDTH]) -> f64 {
+        ((l[0] + l[1]) + (l[2] + l[3])) + ((l[4] + l[5]) + (l[6] + l[7]))
+    }
+
+    impl Vector for Avx2 {
+        #[inline(always)]
+        fn load(values: &[f64; WIDTH]) -> Self {
+            let p = values.as_ptr();
+            Self(unsafe { [_mm256_loadu_pd(p), _mm256_loadu_pd(p.add(4))] })
+        }
+        #[inline(always)]
+        fn store(self) -> [f64; WIDTH] {
+            let mut lanes = [0.0; WIDTH];
+            let p = lanes.as_mut_ptr();
+            unsafe {
+                _mm256_storeu_pd(p, self.0[0]);
+                _mm256_storeu_pd(p.add(4), self.0[1]);
+            }
+            lanes
+        }
+        #[inline(always)]
+        fn sum(self) -> f64 {
+            pairwise(self.store())
+        }
+    }
+
+    impl Vector for Avx512 {
+        #[inline(always)]
+        fn load(values: &[f64; WIDTH]) -> Self {
+            Self(unsafe { _mm512_loadu_pd(values.as_ptr()) })
+        }
+        #[inline(always)]
+        fn store(self) -> [f64; WIDTH] {
+            let mut lanes = [0.0; WIDTH];
+            unsafe { _mm512_storeu_pd(lanes.as_mut_ptr(), self.0) };
+            lanes
+        }
+        #[inline(always)]
+        fn sum(self) -> f64 {
+            pairwise(self.store())
+        }
     }
 }
 
@@ -361,7 +411,7 @@ mod tests {
                     assert!(((g - e) / e).abs() < 8e-16, "{g} vs {e}");
                 }
             };
-            check(Portable4::load(&values).inv_sqrt().0);
+            check(Portable::load(&values).inv_sqrt().0);
             #[cfg(target_arch = "x86_64")]
             if Avx2::available() {
                 check(Avx2::load(&values).inv_sqrt().store());
@@ -375,8 +425,8 @@ mod tests {
 
     #[test]
     fn masked_zero_gives_zero_not_nan() {
-        let zero = Portable4::splat(0.0);
-        let masked = zero.inv_sqrt().keep_where_ge(zero, Portable4::splat(1.0));
+        let zero = Portable::splat(0.0);
+        let masked = zero.inv_sqrt().keep_where_ge(zero, Portable::splat(1.0));
         assert_eq!(masked.sum(), 0.0);
         #[cfg(target_arch = "x86_64")]
         if Avx2::available() {

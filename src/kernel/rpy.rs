@@ -64,7 +64,7 @@ pub fn self_rotation(a: f64) -> f64 {
 ///
 /// `inv_r = 0` gives all-zero blocks, which the direct sum uses to mask pairs
 /// it treats separately. Generic over [`Real`] so that the direct sum's SIMD
-/// loop evaluates this very formula on four pairs at once.
+/// loop evaluates this very formula on eight pairs at once.
 #[inline(always)]
 pub fn far<T: Real>(inv_r: T, s: T) -> PairCoefficients<T> {
     let inv_r2 = inv_r * inv_r;

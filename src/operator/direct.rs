@@ -17,7 +17,7 @@ use super::{Blocks, Mobility};
 use crate::kernel::{self, far};
 use crate::neighbors::OverlapLists;
 use crate::particles::Particles;
-use crate::simd::{Path, Portable4, Real, Vector, WIDTH};
+use crate::simd::{Path, Portable, Real, Vector, WIDTH};
 use crate::solver::LinearOperator;
 use rayon::prelude::*;
 use std::sync::Mutex;
@@ -293,7 +293,7 @@ fn targets_avx2<const ROTATION: bool>(
 }
 
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma,avx512f,avx512vl")]
+#[target_feature(enable = "avx2,fma,avx512f")]
 fn targets_avx512<const ROTATION: bool>(
     op: &DirectMobility,
     loads: &[LoadBlock],
@@ -320,7 +320,7 @@ fn targets_dispatch<const ROTATION: bool>(
         Path::Avx512 => unsafe { targets_avx512::<ROTATION>(op, loads, input, first, u, w) },
         #[cfg(target_arch = "x86_64")]
         Path::Avx2 => unsafe { targets_avx2::<ROTATION>(op, loads, input, first, u, w) },
-        _ => targets::<Portable4, ROTATION>(op, loads, input, first, u, w),
+        _ => targets::<Portable, ROTATION>(op, loads, input, first, u, w),
     }
 }
 

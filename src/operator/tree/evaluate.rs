@@ -10,7 +10,7 @@ use crate::kernel::{self, self_rotation, self_translation};
 use crate::neighbors::OverlapLists;
 use crate::operator::direct::{Accumulator, FAR_AWAY, LoadBlock, SourceBlock, Target, accumulate};
 use crate::particles::Particles;
-use crate::simd::{Path, Portable4, Vector, WIDTH};
+use crate::simd::{Path, Portable, Vector, WIDTH};
 use crate::solver::LinearOperator;
 use rayon::prelude::*;
 
@@ -137,12 +137,12 @@ impl TreeMobility {
             Path::Avx512 => unsafe { self.leaf_sums_avx512(l, load) },
             #[cfg(target_arch = "x86_64")]
             Path::Avx2 => unsafe { self.leaf_sums_avx2(l, load) },
-            _ => self.leaf_sums_blocks::<Portable4>(l, load),
+            _ => self.leaf_sums_blocks::<Portable>(l, load),
         }
     }
 
     #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2,fma,avx512f,avx512vl")]
+    #[target_feature(enable = "avx2,fma,avx512f")]
     fn leaf_sums_avx512(&self, l: usize, load: &Prepared) -> Vec<Sums> {
         self.leaf_sums_blocks::<crate::simd::Avx512>(l, load)
     }
