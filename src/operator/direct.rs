@@ -3,15 +3,15 @@
 //!
 //! Sources are packed in blocks of [`WIDTH`] (an array of structures of
 //! arrays) and the kernel's far form ([`kernel::far`]) is evaluated on a whole
-//! block at once with explicit SIMD ([`crate::simd`]): AVX2 + FMA where the
-//! processor has them (checked at run time), portable four-lane code
-//! elsewhere. The common pair (apart, `r ≥ a_i + a_j`) runs branch-free with
-//! one square root and one division; pairs that overlap (listed once, when the
-//! operator is built) are masked out of the vector loop and added afterwards
-//! with the exact overlap forms ([`kernel::pair`]). Each target's sum runs in
-//! the same order whatever the number of threads, so results do not depend on
-//! it (they may differ in the last bits between processors with and without
-//! FMA).
+//! block at once with explicit SIMD ([`crate::simd`]): AVX-512 or AVX2 +
+//! FMA where the processor has them (chosen at run time, [`Path`]),
+//! portable code elsewhere. The common pair (apart, `r ≥ a_i + a_j`) runs
+//! branch-free with one inverse square root; pairs that overlap (listed
+//! once, when the operator is built) are masked out of the vector loop and
+//! added afterwards with the exact overlap forms ([`kernel::pair`]). Each
+//! target's sum runs in the same order whatever the number of threads, so
+//! results do not depend on it (they differ in the last bits between the
+//! vector paths, by at most 1e-14 relative: `tests/simd_paths.rs`).
 
 use super::{Blocks, Mobility};
 use crate::kernel::{self, far};

@@ -180,7 +180,7 @@ impl TreeMobility {
         let (ns, ne) = self.structure.near_ranges[l];
         let zero = V::splat(0.0);
         // Plain loops, no closures: everything here must inline into the
-        // AVX2 caller to be compiled with its instructions.
+        // vector-feature caller to be compiled with its instructions.
         let mut out = Vec::with_capacity(node.end - node.start);
         for i in node.start..node.end {
             let (xi, ai) = (self.x[i], self.a[i]);
