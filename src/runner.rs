@@ -16,6 +16,7 @@ use crate::output::frames::{
 use crate::output::summary::{RunStatus, RunSummary};
 use crate::scene::{FarField, Integrator, Method, Scene};
 use crate::threads::with_threads;
+use crate::validation::cloud::cloud_reynolds_warning;
 use std::cell::RefCell;
 use std::fs::File;
 use std::path::{Path, PathBuf};
@@ -65,6 +66,9 @@ pub trait Observer: Send {
     }
     /// The time loop has ended, however.
     fn finished(&mut self) {}
+    /// Something the user should know about the run, which does not stop
+    /// it (a cloud Reynolds number beyond Stokes flow).
+    fn warning(&mut self, _text: &str) {}
 }
 
 /// An observer that shows nothing and never stops a run.
@@ -100,6 +104,9 @@ pub fn run(request: &RunRequest, observer: &mut dyn Observer) -> Result<serde_js
         start(request, &simulation)?
     };
     observer.started(&simulation, &progress, request.resume);
+    if let Some(text) = cloud_reynolds_warning(simulation.cloud_reynolds()) {
+        observer.warning(&text);
+    }
     let clock = Instant::now();
     let out = &request.out;
     let radius = &scene.particles.radius;

@@ -592,3 +592,47 @@ fn a_file_size_limit_reports_the_failed_frame_and_leaves_whole_frames() {
     assert!(text.ends_with('\n'), "a torn last row");
     assert_eq!((text.lines().count() - 1) % 4, 0, "whole frames only");
 }
+
+/// `cloud_reynolds` in summary.json (docs/SCENES.md): Re · U_c · R_c from
+/// the settling velocities at the start, which an overdamped run writes as
+/// its frame 0; above 0.1 the run warns.
+#[test]
+fn a_cloud_beyond_stokes_flow_is_reported_and_warned_about() {
+    let dir = temp("cloudre");
+    let scene = write_scene(
+        &dir,
+        "[physics]\ninertia = \"overdamped\"\n[run]\nt_end = 0.1\noutput_interval = 0.1\n\
+         [[cloud]]\ncount = 500\ncloud_radius = 20.0\nseed = 9\n",
+    );
+    let out = dir.join("out");
+    let o = sediment(&["run", &scene, "--out", out.to_str().unwrap()]);
+    assert!(o.status.success());
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        stderr.contains("warning: the cloud's Reynolds number"),
+        "{stderr}"
+    );
+    let rows: Vec<Vec<f64>> = read(&out.join("trajectory.csv"))
+        .lines()
+        .skip(1)
+        .take(500)
+        .map(|r| r.split(',').map(|v| v.parse().unwrap()).collect())
+        .collect();
+    let mean = |c: usize| rows.iter().map(|r| r[c]).sum::<f64>() / 500.0;
+    let (cx, cy, cz) = (mean(2), mean(3), mean(4));
+    let msd = rows
+        .iter()
+        .map(|r| (r[2] - cx).powi(2) + (r[3] - cy).powi(2) + (r[4] - cz).powi(2))
+        .sum::<f64>()
+        / 500.0;
+    let speed = (mean(5).powi(2) + mean(6).powi(2) + mean(7).powi(2)).sqrt();
+    let expected = 0.0038 * speed * (5.0 / 3.0 * msd).sqrt();
+    let reported = summary(&out)["cloud_reynolds"].as_f64().unwrap();
+    // The same numbers summed in other orders: rounding.
+    assert!(
+        (reported - expected).abs() < 1e-12 * expected,
+        "{reported} vs {expected}"
+    );
+    // A dilute cloud's is about 1.2 N Re (docs/MODEL.md §1): 2.3 here.
+    assert!(reported > 1.0 && reported < 4.0, "{reported}");
+}

@@ -156,6 +156,10 @@ impl Observer for Terminal {
         }
     }
 
+    fn warning(&mut self, text: &str) {
+        say!("warning: {text}");
+    }
+
     fn stop_requested(&self) -> bool {
         received_signal().is_some()
     }

@@ -7,6 +7,7 @@ use sediment::output::{csv, summary::SolveSummary};
 use sediment::problem::{self, Problem, SolveOptions};
 use sediment::runner::in_unit_interval;
 use sediment::scene::{FarField, Method, Scene};
+use sediment::validation::cloud;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
@@ -101,9 +102,22 @@ pub fn run(args: SolveArgs) -> Result<(), Error> {
 
     let (solution, threads) = with_threads(args.threads, || problem::solve(&scene, &options))?;
     let solution = solution?;
+    // The cloud's Reynolds number, from the velocities of its own weights.
+    let cloud_reynolds =
+        (options.problem == Problem::Mobility && options.loads.is_none()).then(|| {
+            cloud::cloud_reynolds(
+                &scene.particles,
+                &solution.velocities[..3 * scene.len()],
+                scene.fluid.reynolds,
+            )
+        });
+    if let Some(text) = cloud_reynolds.and_then(cloud::cloud_reynolds_warning) {
+        say!("warning: {text}");
+    }
 
     if let Some(path) = &args.summary {
-        let summary = SolveSummary::new(&scene, &options, &solution, threads);
+        let mut summary = SolveSummary::new(&scene, &options, &solution, threads);
+        summary.cloud_reynolds = cloud_reynolds;
         let mut json = serde_json::to_vec_pretty(&summary).expect("a summary always serialises");
         json.push(b'\n');
         write_file(path, &json)?;

@@ -19,6 +19,7 @@ use crate::operator::Blocks;
 use crate::operator::far_field::{FarFieldChoice, FarFieldReport, Operator};
 use crate::scene::{Integrator, Scene};
 use crate::settings::SolverSettings;
+use crate::validation::cloud;
 use serde::{Deserialize, Serialize};
 
 /// The integrated variables.
@@ -177,6 +178,8 @@ pub struct Simulation<'a> {
     /// Diagonal inertia of the inertial model: `St_k` on translation rows,
     /// `J_k` on rotation rows (docs/MODEL.md §2, §5).
     inertia: Vec<f64>,
+    /// The cloud Reynolds number at the start.
+    cloud_reynolds: f64,
 }
 
 impl<'a> Simulation<'a> {
@@ -232,9 +235,26 @@ impl<'a> Simulation<'a> {
                 s
             }
         };
+        let system = System::new(scene, far_field.clone(), first);
+        // The cloud's settling speed at the start: the overdamped velocities
+        // of the scene's forces, whatever the model (an inertial run may
+        // start from rest).
+        let x0: Vec<f64> = (0..scene.len())
+            .flat_map(|k| {
+                [
+                    scene.particles.x[k],
+                    scene.particles.y[k],
+                    scene.particles.z[k],
+                ]
+            })
+            .collect();
+        let settling = system.overdamped_velocity(&x0, None, &mut WorkStats::default());
+        let cloud_reynolds =
+            cloud::cloud_reynolds(&scene.particles, &settling, scene.fluid.reynolds);
         Ok(Self {
             far_field: far_field.report.clone(),
-            system: System::new(scene, far_field, first),
+            system,
+            cloud_reynolds,
             model,
             scheme,
             scheme_reason,
@@ -242,6 +262,12 @@ impl<'a> Simulation<'a> {
             blocks,
             inertia,
         })
+    }
+
+    /// Re · U_c · R_c / a_ref of the cloud at the start (docs/SCENES.md),
+    /// U_c its centroid's overdamped settling speed.
+    pub fn cloud_reynolds(&self) -> f64 {
+        self.cloud_reynolds
     }
 
     /// The scene being integrated.

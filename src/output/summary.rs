@@ -62,6 +62,9 @@ pub struct SolveSummary<'a> {
     pub accuracy: f64,
     /// The GMRES preconditioner used.
     pub preconditioner: &'a str,
+    /// Re · U_c · R_c / a_ref of the scene's cloud settling under its
+    /// weights (mobility problems without `--loads`).
+    pub cloud_reynolds: Option<f64>,
 }
 
 impl<'a> SolveSummary<'a> {
@@ -107,6 +110,7 @@ impl<'a> SolveSummary<'a> {
             order: far.order,
             estimated_error: far.estimated_error,
             accuracy: options.solver.accuracy,
+            cloud_reynolds: None,
         }
     }
 }
@@ -197,6 +201,9 @@ pub struct RunSummary<'a> {
     /// The process's peak resident memory (VmHWM), MiB; `None` where
     /// /proc/self/status cannot be read.
     pub peak_memory_mib: Option<f64>,
+    /// Re · U_c · R_c / a_ref of the cloud at the start, U_c the centroid's
+    /// settling speed (docs/SCENES.md).
+    pub cloud_reynolds: f64,
 }
 
 impl<'a> RunSummary<'a> {
@@ -246,6 +253,7 @@ impl<'a> RunSummary<'a> {
             wall_seconds,
             threads,
             peak_memory_mib: crate::memory::peak_mib(),
+            cloud_reynolds: simulation.cloud_reynolds(),
         }
     }
 }

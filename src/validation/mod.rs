@@ -1,6 +1,7 @@
 //! Quantities of the thesis's §4 and of the exact two-sphere solution, computed
 //! from the library for `sediment validate` and the tests (docs/VALIDATION.md).
 
+pub mod cloud;
 pub mod hard_cases;
 pub mod twin_multipole;
 
