@@ -43,6 +43,14 @@ impl Particles {
         self.radius.is_empty()
     }
 
+    /// Every centre as one 3N vector `[x_0, y_0, z_0, x_1, …]`, the layout
+    /// of the integrators and of force and velocity vectors.
+    pub fn positions(&self) -> Vec<f64> {
+        (0..self.len())
+            .flat_map(|k| [self.x[k], self.y[k], self.z[k]])
+            .collect()
+    }
+
     /// Centre of sphere `i`.
     pub fn centre(&self, i: usize) -> Vector3<f64> {
         Vector3::new(self.x[i], self.y[i], self.z[i])

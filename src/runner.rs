@@ -104,9 +104,6 @@ pub fn run(request: &RunRequest, observer: &mut dyn Observer) -> Result<serde_js
         start(request, &simulation)?
     };
     observer.started(&simulation, &progress, request.resume);
-    if let Some(text) = cloud_reynolds_warning(simulation.cloud_reynolds()) {
-        observer.warning(&text);
-    }
     let clock = Instant::now();
     let out = &request.out;
     let radius = &scene.particles.radius;
@@ -115,8 +112,12 @@ pub fn run(request: &RunRequest, observer: &mut dyn Observer) -> Result<serde_js
     // The frame callback and the stop check both reach the observer, one
     // at a time, on the thread that runs the loop.
     let observer = RefCell::new(observer);
-    let ((result, progress, files, observer), threads) =
+    let ((result, progress, files, observer, cloud_reynolds), threads) =
         with_threads("threads", request.threads, move || {
+            let cloud_reynolds = simulation_ref.cloud_reynolds();
+            if let Some(text) = cloud_reynolds_warning(cloud_reynolds) {
+                observer.borrow_mut().warning(&text);
+            }
             // The state after the last frame on the output grid, kept for a
             // final frame off it (see `Checkpoint::on_grid`).
             let mut last_on_grid: Option<Saved> = None;
@@ -142,7 +143,7 @@ pub fn run(request: &RunRequest, observer: &mut dyn Observer) -> Result<serde_js
                 },
                 || observer.borrow().stop_requested(),
             );
-            (result, progress, files, observer)
+            (result, progress, files, observer, cloud_reynolds)
         })?;
     observer.into_inner().finished();
     let wall = wall_before + clock.elapsed().as_secs_f64();
@@ -154,6 +155,7 @@ pub fn run(request: &RunRequest, observer: &mut dyn Observer) -> Result<serde_js
     };
     let mut summary = RunSummary::new(&simulation, &progress, status, wall, threads);
     summary.error = result.as_ref().err().map(ToString::to_string);
+    summary.cloud_reynolds = Some(cloud_reynolds);
     // The run's own error comes first: a summary that cannot be written
     // after a failed frame (a full disk) must not hide why the run failed.
     let written = write_summary(&request.out, &summary);

@@ -371,9 +371,8 @@ fn load_scene<'py>(py: Python<'py>, path: PathBuf) -> PyResult<Bound<'py, PyDict
     let scene = py
         .detach(|| Scene::load(&path))
         .map_err(|e| to_py(e.into()))?;
-    let n = scene.len();
     let p = &scene.particles;
-    let positions: Vec<f64> = (0..n).flat_map(|k| [p.x[k], p.y[k], p.z[k]]).collect();
+    let positions = p.positions();
     let d = PyDict::new(py);
     d.set_item("path", scene.path.display().to_string())?;
     d.set_item("name", scene.name.clone())?;

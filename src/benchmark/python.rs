@@ -102,7 +102,7 @@ pub fn compare(
     let mut fmm = Vec::new();
     for &n in fmm_sizes {
         let p = cloud(n, TREE_FRACTION, 1).particles;
-        let positions: Vec<f64> = (0..n).flat_map(|k| [p.x[k], p.y[k], p.z[k]]).collect();
+        let positions = p.positions();
         let names = ["fmm_positions", "fmm_forces"].map(|s| work.join(format!("{s}_{n}.csv")));
         write_rows(&names[0], &positions)?;
         write_rows(&names[1], &settling_loads(n))?;
@@ -112,7 +112,7 @@ pub fn compare(
     let mut ours = Vec::new();
     for &n in direct_sizes {
         let p = cloud(n, 0.05, 3).particles;
-        let positions: Vec<f64> = (0..n).flat_map(|k| [p.x[k], p.y[k], p.z[k]]).collect();
+        let positions = p.positions();
         let forces = settling_loads(n);
         let mut u = vec![0.0; 3 * n];
         let op = DirectMobility::new(&p, Blocks::Translation);

@@ -209,10 +209,7 @@ pub fn write(
     python: bool,
 ) -> Result<(), Error> {
     let plots = dir.join("performance");
-    std::fs::create_dir_all(&plots).map_err(|source| Error::Io {
-        path: plots.clone(),
-        source,
-    })?;
+    std::fs::create_dir_all(&plots).map_err(Error::io(&plots))?;
     let mut r = Report {
         md: String::new(),
         dir,
@@ -245,7 +242,7 @@ pub fn write(
         r.clock.elapsed().as_secs_f64()
     );
     let path = dir.join("PERFORMANCE.md");
-    std::fs::write(&path, &r.md).map_err(|source| Error::Io { path, source })
+    std::fs::write(&path, &r.md).map_err(Error::io(&path))
 }
 
 fn resistance_section(r: &mut Report, sets: &Sets, machine: &Machine) -> Result<(), Error> {

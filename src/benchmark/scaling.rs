@@ -42,14 +42,10 @@ fn scene_text(n: usize, span: f64) -> String {
 
 /// Runs `sediment run` on a cloud of `n` for `span` time units in `work`.
 pub fn run_cloud(n: usize, span: f64, threads: usize, work: &Path) -> Result<RunPoint, Error> {
-    let io = |path: &Path| {
-        let path = path.to_path_buf();
-        move |source| Error::Io { path, source }
-    };
     let scene = work.join(format!("cloud_{n}.toml"));
-    std::fs::write(&scene, scene_text(n, span)).map_err(io(&scene))?;
+    std::fs::write(&scene, scene_text(n, span)).map_err(Error::io(&scene))?;
     let out = work.join(format!("run_{n}"));
-    let exe = std::env::current_exe().map_err(io(Path::new("<current executable>")))?;
+    let exe = std::env::current_exe().map_err(Error::io(Path::new("<current executable>")))?;
     let status = Command::new(&exe)
         .arg("run")
         .arg(&scene)
@@ -59,7 +55,7 @@ pub fn run_cloud(n: usize, span: f64, threads: usize, work: &Path) -> Result<Run
         .arg("--threads")
         .arg(threads.to_string())
         .status()
-        .map_err(io(&exe))?;
+        .map_err(Error::io(&exe))?;
     if !status.success() {
         return Err(Error::Io {
             path: out.clone(),
@@ -70,7 +66,7 @@ pub fn run_cloud(n: usize, span: f64, threads: usize, work: &Path) -> Result<Run
         });
     }
     let path = out.join("summary.json");
-    let text = std::fs::read_to_string(&path).map_err(io(&path))?;
+    let text = std::fs::read_to_string(&path).map_err(Error::io(&path))?;
     let summary: serde_json::Value = serde_json::from_str(&text).map_err(|e| Error::Io {
         path: path.clone(),
         source: std::io::Error::other(e),

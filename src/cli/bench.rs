@@ -32,10 +32,7 @@ pub fn run(args: BenchArgs) -> Result<(), Error> {
     };
     let machine = Machine::read(args.threads);
     let work = std::env::temp_dir().join(format!("sediment-bench-{}", std::process::id()));
-    std::fs::create_dir_all(&work).map_err(|source| Error::Io {
-        path: work.clone(),
-        source,
-    })?;
+    std::fs::create_dir_all(&work).map_err(Error::io(&work))?;
     let command = format!(
         "sediment bench --out {}{} --threads {}",
         args.out.display(),

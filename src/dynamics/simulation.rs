@@ -178,8 +178,6 @@ pub struct Simulation<'a> {
     /// Diagonal inertia of the inertial model: `St_k` on translation rows,
     /// `J_k` on rotation rows (docs/MODEL.md §2, §5).
     inertia: Vec<f64>,
-    /// The cloud Reynolds number at the start.
-    cloud_reynolds: f64,
 }
 
 impl<'a> Simulation<'a> {
@@ -235,26 +233,9 @@ impl<'a> Simulation<'a> {
                 s
             }
         };
-        let system = System::new(scene, far_field.clone(), first);
-        // The cloud's settling speed at the start: the overdamped velocities
-        // of the scene's forces, whatever the model (an inertial run may
-        // start from rest).
-        let x0: Vec<f64> = (0..scene.len())
-            .flat_map(|k| {
-                [
-                    scene.particles.x[k],
-                    scene.particles.y[k],
-                    scene.particles.z[k],
-                ]
-            })
-            .collect();
-        let settling = system.overdamped_velocity(&x0, None, &mut WorkStats::default());
-        let cloud_reynolds =
-            cloud::cloud_reynolds(&scene.particles, &settling, scene.fluid.reynolds);
         Ok(Self {
             far_field: far_field.report.clone(),
-            system,
-            cloud_reynolds,
+            system: System::new(scene, far_field, first),
             model,
             scheme,
             scheme_reason,
@@ -265,9 +246,16 @@ impl<'a> Simulation<'a> {
     }
 
     /// Re · U_c · R_c / a_ref of the cloud at the start (docs/SCENES.md),
-    /// U_c its centroid's overdamped settling speed.
+    /// U_c the speed of its centroid settling under the scene's forces:
+    /// the overdamped velocities whatever the model (an inertial run may
+    /// start from rest). One mobility product.
     pub fn cloud_reynolds(&self) -> f64 {
-        self.cloud_reynolds
+        let scene = self.scene();
+        let x = scene.particles.positions();
+        let settling = self
+            .system
+            .overdamped_velocity(&x, None, &mut WorkStats::default());
+        cloud::cloud_reynolds(&scene.particles, &settling, scene.fluid.reynolds)
     }
 
     /// The scene being integrated.
@@ -361,12 +349,7 @@ impl<'a> Simulation<'a> {
     pub fn start(&self) -> Progress {
         let scene = self.system.scene;
         let n = scene.len();
-        let x: Vec<f64> = (0..n)
-            .flat_map(|k| {
-                let c = scene.particles.centre(k);
-                [c[0], c[1], c[2]]
-            })
-            .collect();
+        let x = scene.particles.positions();
         let state = match self.model.dynamics {
             Dynamics::Overdamped => State::Overdamped { x },
             Dynamics::Inertial => {

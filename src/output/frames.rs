@@ -35,7 +35,7 @@ pub struct AppendFile {
 impl AppendFile {
     /// Creates (or empties) `path` and writes `header`.
     pub fn create(path: &Path, header: &str) -> Result<Self, Error> {
-        let file = File::create(path).map_err(|e| io_error(path, e))?;
+        let file = File::create(path).map_err(Error::io(path))?;
         let mut f = Self {
             path: path.to_path_buf(),
             out: file,
@@ -53,8 +53,8 @@ impl AppendFile {
             .read(true)
             .write(true)
             .open(path)
-            .map_err(|e| io_error(path, e))?;
-        let actual = file.metadata().map_err(|e| io_error(path, e))?.len();
+            .map_err(Error::io(path))?;
+        let actual = file.metadata().map_err(Error::io(path))?.len();
         let refuse = |why: String| Error::Resume {
             path: path.to_path_buf(),
             why: format!("{why}: the file was changed since; start the run again with --force"),
@@ -70,15 +70,15 @@ impl AppendFile {
             let mut last = [0u8];
             file.seek(SeekFrom::Start(length - 1))
                 .and_then(|_| std::io::Read::read_exact(&mut file, &mut last))
-                .map_err(|e| io_error(path, e))?;
+                .map_err(Error::io(path))?;
             if last[0] != b'\n' {
                 return Err(refuse(format!(
                     "the checkpoint's length {length} does not fall on the end of a line"
                 )));
             }
         }
-        file.set_len(length).map_err(|e| io_error(path, e))?;
-        file.seek(SeekFrom::End(0)).map_err(|e| io_error(path, e))?;
+        file.set_len(length).map_err(Error::io(path))?;
+        file.seek(SeekFrom::End(0)).map_err(Error::io(path))?;
         Ok(Self {
             path: path.to_path_buf(),
             out: file,
@@ -99,7 +99,7 @@ impl AppendFile {
     /// Forces every frame written so far to the disk, so that a checkpoint
     /// naming this length never outlives the bytes it counts.
     pub fn sync(&self) -> Result<(), Error> {
-        self.out.sync_data().map_err(|e| io_error(&self.path, e))
+        self.out.sync_data().map_err(Error::io(&self.path))
     }
 
     /// Writes what `write` produces in one write and counts it. A write that
@@ -115,17 +115,10 @@ impl AppendFile {
         if let Err(e) = self.out.write_all(&bytes) {
             let _ = self.out.set_len(self.length);
             let _ = self.out.seek(SeekFrom::Start(self.length));
-            return Err(io_error(&self.path, e));
+            return Err(Error::io(&self.path)(e));
         }
         self.length += bytes.len() as u64;
         Ok(())
-    }
-}
-
-fn io_error(path: &Path, source: std::io::Error) -> Error {
-    Error::Io {
-        path: path.to_path_buf(),
-        source,
     }
 }
 
@@ -296,6 +289,6 @@ fn write_vtk_frame(dir: &Path, frame: &Frame, radius: &[f64]) -> Result<String, 
         Ok(())
     };
     write(&mut out).expect("writing to memory cannot fail");
-    std::fs::write(&path, out).map_err(|e| io_error(&path, e))?;
+    std::fs::write(&path, out).map_err(Error::io(&path))?;
     Ok(name)
 }

@@ -202,8 +202,9 @@ pub struct RunSummary<'a> {
     /// /proc/self/status cannot be read.
     pub peak_memory_mib: Option<f64>,
     /// Re · U_c · R_c / a_ref of the cloud at the start, U_c the centroid's
-    /// settling speed (docs/SCENES.md).
-    pub cloud_reynolds: f64,
+    /// settling speed (docs/SCENES.md): set by the runner, which computes it
+    /// once per run ([`Simulation::cloud_reynolds`]).
+    pub cloud_reynolds: Option<f64>,
 }
 
 impl<'a> RunSummary<'a> {
@@ -253,7 +254,7 @@ impl<'a> RunSummary<'a> {
             wall_seconds,
             threads,
             peak_memory_mib: crate::memory::peak_mib(),
-            cloud_reynolds: simulation.cloud_reynolds(),
+            cloud_reynolds: None,
         }
     }
 }

@@ -55,10 +55,7 @@ type Profile = (String, Vec<(f64, f64)>, Option<(f64, f64, f64)>);
 const PROFILE_BINS: f64 = 12.0;
 
 pub fn run(args: ValidateArgs) -> Result<(), Error> {
-    std::fs::create_dir_all(&args.out).map_err(|source| Error::Io {
-        path: args.out.clone(),
-        source,
-    })?;
+    std::fs::create_dir_all(&args.out).map_err(Error::io(&args.out))?;
     register_fonts();
     let (result, _) = with_threads(args.threads, || validate(&args.out))?;
     result
@@ -269,8 +266,5 @@ fn validate(out: &Path) -> Result<(), Error> {
 }
 
 fn write(path: &Path, text: &str) -> Result<(), Error> {
-    std::fs::write(path, text).map_err(|source| Error::Io {
-        path: path.to_path_buf(),
-        source,
-    })
+    std::fs::write(path, text).map_err(Error::io(path))
 }
