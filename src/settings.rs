@@ -23,7 +23,8 @@ pub enum Method {
 pub enum FarField {
     /// Every pair summed exactly.
     Exact,
-    /// The Barnes–Hut octree, its opening angle chosen for `accuracy`.
+    /// The octree, its opening angle and expansion order chosen for
+    /// `accuracy`.
     Tree,
     /// The tree from [`crate::operator::far_field::TREE_FROM`] spheres on,
     /// exact sums below.

@@ -191,6 +191,36 @@ impl Path {
 static CHOSEN: std::sync::atomic::AtomicU8 = std::sync::atomic::AtomicU8::new(UNSET);
 const UNSET: u8 = u8::MAX;
 
+/// Defines `fn $name(args) -> ret` that runs the generic `$generic::<V>(args)`
+/// with the vector type of this process ([`Path::current`]), compiled with
+/// that path's instructions: the one way a kernel is dispatched.
+macro_rules! dispatched {
+    ($(#[$doc:meta])* $vis:vis fn $name:ident => $generic:ident $(::<$($fixed:tt),*>)? ($($arg:ident : $ty:ty),* $(,)?) -> $ret:ty) => {
+        $(#[$doc])*
+        $vis fn $name($($arg: $ty),*) -> $ret {
+            #[cfg(target_arch = "x86_64")]
+            #[target_feature(enable = "avx2,fma,avx512f")]
+            fn avx512($($arg: $ty),*) -> $ret {
+                $generic::<crate::simd::Avx512 $($(, $fixed)*)?>($($arg),*)
+            }
+            #[cfg(target_arch = "x86_64")]
+            #[target_feature(enable = "avx2,fma")]
+            fn avx2($($arg: $ty),*) -> $ret {
+                $generic::<crate::simd::Avx2 $($(, $fixed)*)?>($($arg),*)
+            }
+            match crate::simd::Path::current() {
+                // SAFETY: `Path::current` names only a path the processor supports.
+                #[cfg(target_arch = "x86_64")]
+                crate::simd::Path::Avx512 => unsafe { avx512($($arg),*) },
+                #[cfg(target_arch = "x86_64")]
+                crate::simd::Path::Avx2 => unsafe { avx2($($arg),*) },
+                _ => $generic::<crate::simd::Portable $($(, $fixed)*)?>($($arg),*),
+            }
+        }
+    };
+}
+pub(crate) use dispatched;
+
 #[cfg(target_arch = "x86_64")]
 pub use x86::{Avx2, Avx512};
 

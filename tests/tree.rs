@@ -1,7 +1,8 @@
-//! The Barnes–Hut operator against the exact direct sum (docs/MODEL.md §8):
-//! exact when nothing is expanded, converging as θ → 0, within the asked
-//! accuracy on uniform, clustered, polydisperse and planar clouds, with and
-//! without rotation, translation invariant, and independent of threads.
+//! The octree operator against the exact direct sum (docs/MODEL.md §8):
+//! exact when nothing is expanded, converging as θ → 0 and as the order
+//! grows, within the asked accuracy on uniform, clustered, polydisperse and
+//! planar clouds, for settling and random loads, with and without rotation,
+//! translation invariant, and independent of threads.
 
 mod common;
 
@@ -73,6 +74,11 @@ fn nothing_expanded_is_the_direct_sum_even_for_overlapping_and_nested_spheres() 
     }
 }
 
+/// Pseudo-random forces and torques: the load of a Krylov vector.
+fn random_loads(p: &Particles, blocks: Blocks) -> Vec<f64> {
+    common::random_vector(17, blocks.dim(p.len()))
+}
+
 #[test]
 fn error_falls_as_theta_shrinks() {
     let p = cloud(UNIFORM);
@@ -86,16 +92,40 @@ fn error_falls_as_theta_shrinks() {
                 ..TreeParams::default()
             },
         );
-        // Second order: the error falls about as θ³, so each step of the
+        // Order 4: the error falls about as θ⁵, so each step of the
         // sequence must at least halve it.
         assert!(e < 0.5 * last, "θ = {theta}: {e} after {last}");
         last = e;
     }
-    assert!(last < 1e-4, "θ = 0.2: {last}");
+    assert!(last < 1e-6, "θ = 0.2: {last}");
 }
 
 #[test]
-fn asked_accuracy_is_met_on_every_kind_of_cloud() {
+fn error_falls_as_the_order_grows() {
+    let p = cloud(UNIFORM);
+    for blocks in [Blocks::Translation, Blocks::TranslationRotation] {
+        let v = random_loads(&p, blocks);
+        let exact = product(&DirectMobility::new(&p, blocks), &v);
+        let mut last = f64::INFINITY;
+        for order in [2, 4, 6, 8, 10, 12] {
+            let params = TreeParams {
+                theta: 0.6,
+                order,
+                ..TreeParams::default()
+            };
+            let e = relative_error(&product(&TreeMobility::new(&p, blocks, params), &v), &exact);
+            // At θ = 0.6 two more orders gain about 0.6² ≈ 1/3 at least.
+            assert!(e < last / 2.5, "{blocks:?} order {order}: {e} after {last}");
+            last = e;
+        }
+        // θ^(p+1) = 0.6¹³ ≈ 1.3e-3 times a constant measured at about 0.05
+        // (docs/PERFORMANCE.md): 6.5e-5.
+        assert!(last < 1e-4, "{blocks:?} order 12: {last}");
+    }
+}
+
+#[test]
+fn asked_accuracy_is_met_on_every_kind_of_cloud_and_load() {
     let clouds = [
         ("uniform", UNIFORM.to_string()),
         (
@@ -120,18 +150,26 @@ fn asked_accuracy_is_met_on_every_kind_of_cloud() {
     for (name, text) in &clouds {
         let p = cloud(text);
         for blocks in [Blocks::Translation, Blocks::TranslationRotation] {
-            for accuracy in [1e-2, 1e-3] {
-                let v = loads(&p, blocks);
-                let (tree, report) = tree_for_accuracy(&p, blocks, accuracy, &[&v], String::new());
-                let exact = product(&DirectMobility::new(&p, blocks), &v);
-                // The true error over every sphere, not only the sampled ones.
-                let e = relative_error(&product(&tree, &v), &exact);
-                assert!(
-                    e <= accuracy,
-                    "{name} {blocks:?} ε = {accuracy}: error {e}, θ = {:?}, sampled {:?}",
-                    report.theta,
-                    report.estimated_error
-                );
+            let exact_of = |v: &[f64]| product(&DirectMobility::new(&p, blocks), v);
+            for (load, v) in [
+                ("settling", loads(&p, blocks)),
+                ("random", random_loads(&p, blocks)),
+            ] {
+                let exact = exact_of(&v);
+                for accuracy in [1e-3, 1e-6, 1e-9] {
+                    let (tree, report) =
+                        tree_for_accuracy(&p, blocks, accuracy, &[&v], String::new());
+                    // The true error over every sphere, not only the sampled ones.
+                    let e = relative_error(&product(&tree, &v), &exact);
+                    assert!(
+                        e <= accuracy,
+                        "{name} {blocks:?} {load} ε = {accuracy}: error {e}, θ = {:?}, \
+                         order {:?}, sampled {:?}",
+                        report.theta,
+                        report.order,
+                        report.estimated_error
+                    );
+                }
             }
         }
     }

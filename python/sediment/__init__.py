@@ -1,7 +1,7 @@
 """sediment: clouds of spheres settling through a viscous fluid.
 
 Rotne–Prager–Yamakawa hydrodynamics of N spheres, applied matrix-free (a
-parallel direct sum, or a Barnes–Hut octree for large clouds), with GMRES
+parallel direct sum, or an octree with cell–cell expansions for large clouds), with GMRES
 for resistance problems and dense LU as the reference. The contract of
 this package is docs/SCENES.md ("Python") in the sediment repository.
 

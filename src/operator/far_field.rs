@@ -1,11 +1,11 @@
 //! Which mobility operator a scene gets (docs/MODEL.md §8), and the tree's
-//! accuracy control: θ is chosen for the asked accuracy, then checked
-//! against the exact sum on a sample of targets, and tightened until the
-//! sampled error meets it.
+//! accuracy control: the expansion order is chosen for the asked accuracy,
+//! then checked against the exact sum on a sample of targets, for the
+//! scene's loads and for pseudo-random ones, and raised until the sampled
+//! error meets it.
 
-use super::tree::{TreeMobility, TreeParams};
+use super::tree::{MAX_ORDER, TreeMobility, TreeParams};
 use super::{Blocks, DirectMobility};
-use crate::kernel;
 use crate::particles::Particles;
 use crate::settings::{FarField, SolverSettings};
 use crate::solver::LinearOperator;
@@ -17,33 +17,73 @@ use serde::Serialize;
 /// ten times faster; the two cross between 10⁴ and 2·10⁴.
 pub const TREE_FROM: usize = 20_000;
 
-/// Targets whose exact velocities check the tree's error.
-const SAMPLE_TARGETS: usize = 64;
+/// Targets whose exact velocities check the tree's error: with 256 the
+/// sampled relative error is within about ±15% of the error over every
+/// sphere (the squared errors of the targets average over 256 draws).
+const SAMPLE_TARGETS: usize = 256;
 
-/// Expansion order used by the accuracy control: second order for the
-/// forces (error falling as θ³), first for their rotational couplings.
-const ORDER: u8 = 2;
+/// The sampled error must be at most this fraction of the asked accuracy,
+/// the margin for the sample's spread.
+const SAMPLE_MARGIN: f64 = 0.7;
 
-/// `θ = (ε / C)^(1/3)`, the first guess of the accuracy control, with `C`
-/// from the measured error of second-order expansions on random clouds
-/// (about 4e-3 θ³ for weights, ten times more for arbitrary loads); the
-/// sampled check then corrects it.
-const ERROR_PER_THETA_CUBED: f64 = 4e-3;
+/// The opening angle and the error law of its expansions, by asked
+/// accuracy: from the widest angle that reaches it at a moderate order
+/// down. Measured on 10⁵ spheres at volume fraction 5%, radii 0.5–2,
+/// random loads (docs/PERFORMANCE.md, "Far field"): the relative error of
+/// order `p` is about `a · b^p`, and at equal error the wider angle with
+/// the higher order is the faster down to the accuracy in the first
+/// column.
+const ANGLES: [AngleLaw; 5] = [
+    AngleLaw {
+        from_accuracy: 3e-3,
+        theta: 0.7,
+        error_at_zero: 0.15,
+        error_per_order: 0.52,
+    },
+    AngleLaw {
+        from_accuracy: 3e-4,
+        theta: 0.6,
+        error_at_zero: 0.05,
+        error_per_order: 0.51,
+    },
+    AngleLaw {
+        from_accuracy: 1e-5,
+        theta: 0.5,
+        error_at_zero: 0.037,
+        error_per_order: 0.44,
+    },
+    AngleLaw {
+        from_accuracy: 1e-7,
+        theta: 0.4,
+        error_at_zero: 0.051,
+        error_per_order: 0.34,
+    },
+    AngleLaw {
+        from_accuracy: 0.0,
+        theta: 0.3,
+        error_at_zero: 0.047,
+        error_per_order: 0.26,
+    },
+];
 
-/// A retry aims at this fraction of the asked accuracy, predicting the new
-/// θ from the sampled error by the θ³ law; it shrinks θ by at least
-/// [`SMALLEST_SHRINK`] and at most halves it.
-const AIM: f64 = 0.85;
-const SMALLEST_SHRINK: f64 = 0.9;
+/// An opening angle and the measured error of its expansions of order `p`,
+/// `error_at_zero · error_per_order^p`, for accuracies from
+/// `from_accuracy` on.
+struct AngleLaw {
+    from_accuracy: f64,
+    theta: f64,
+    error_at_zero: f64,
+    error_per_order: f64,
+}
 
-/// Below this θ the tree does no better than the direct sum.
-const SMALLEST_THETA: f64 = 0.05;
+/// A retry raises the order by this much.
+const ORDER_STEP: u8 = 2;
 
 /// The operator of one configuration.
 pub enum Operator {
     /// Every pair summed exactly.
     Direct(DirectMobility),
-    /// The Barnes–Hut octree.
+    /// The octree with cell–cell expansions.
     Tree(TreeMobility),
 }
 
@@ -95,7 +135,7 @@ impl FarFieldReport {
     pub fn tree_params(&self) -> Option<TreeParams> {
         self.theta.map(|theta| TreeParams {
             theta,
-            order: self.order.unwrap_or(ORDER),
+            order: self.order.unwrap_or(TreeParams::default().order),
             ..TreeParams::default()
         })
     }
@@ -105,10 +145,10 @@ impl FarFieldReport {
 pub fn wants_tree(asked: FarField, n: usize) -> (bool, String) {
     match asked {
         FarField::Exact => (false, "asked for: exact pair sums".into()),
-        FarField::Tree => (true, "asked for: Barnes–Hut tree".into()),
+        FarField::Tree => (true, "asked for: the octree".into()),
         FarField::Auto if n >= TREE_FROM => (
             true,
-            format!("auto: Barnes–Hut tree, since {n} spheres ≥ {TREE_FROM}, where it is faster"),
+            format!("auto: the octree, since {n} spheres ≥ {TREE_FROM}, where it is faster"),
         ),
         FarField::Auto => (
             false,
@@ -195,8 +235,27 @@ impl FarFieldChoice {
     }
 }
 
+/// The opening angle and first guess of the expansion order for
+/// `accuracy`: the angle of [`ANGLES`], and the smallest `p` its law
+/// predicts within [`SAMPLE_MARGIN`] of the accuracy.
+pub fn tree_params_for(accuracy: f64) -> TreeParams {
+    let law = ANGLES
+        .iter()
+        .find(|law| accuracy >= law.from_accuracy)
+        .unwrap_or(&ANGLES[ANGLES.len() - 1]);
+    let wanted = (SAMPLE_MARGIN * accuracy / law.error_at_zero).ln() / law.error_per_order.ln();
+    TreeParams {
+        theta: law.theta,
+        order: wanted.ceil().clamp(1.0, f64::from(MAX_ORDER)) as u8,
+        ..TreeParams::default()
+    }
+}
+
 /// Builds the tree for `p` whose sampled error on every vector of `checks`
-/// is at most `accuracy`, and reports it.
+/// and on pseudo-random forces (and torques, with rotation) is at most
+/// [`SAMPLE_MARGIN`] times `accuracy`, and reports it: θ and the first
+/// order come from [`tree_params_for`], and the order rises by [`ORDER_STEP`] while the sampled error is
+/// too large, up to [`MAX_ORDER`], with the same cells and lists.
 pub fn tree_for_accuracy(
     p: &Particles,
     blocks: Blocks,
@@ -204,33 +263,52 @@ pub fn tree_for_accuracy(
     checks: &[&[f64]],
     reason: String,
 ) -> (TreeMobility, FarFieldReport) {
-    let mut theta = (accuracy / ERROR_PER_THETA_CUBED)
-        .cbrt()
-        .clamp(SMALLEST_THETA, 0.8);
+    let params = tree_params_for(accuracy);
+    let mut tree = TreeMobility::new(p, blocks, params);
+    let random = random_load(blocks.dim(p.len()));
+    let targets = sample(p.len());
+    let exact: Vec<Vec<[f64; 6]>> = checks
+        .iter()
+        .copied()
+        .chain([&random[..]])
+        .map(|v| tree.exact_at(v, &targets))
+        .collect();
     loop {
-        let params = TreeParams {
-            theta,
-            order: ORDER,
-            ..TreeParams::default()
-        };
-        let tree = TreeMobility::new(p, blocks, params);
         let error = checks
             .iter()
-            .map(|v| sampled_error(p, blocks, &tree, v))
+            .copied()
+            .chain([&random[..]])
+            .zip(&exact)
+            .map(|(v, e)| relative_error(blocks, &tree.apply_at(v, &targets), e))
             .fold(0.0, f64::max);
-        if error <= accuracy || theta <= SMALLEST_THETA {
+        let order = tree.params().order;
+        if error <= SAMPLE_MARGIN * accuracy || order >= MAX_ORDER {
             let report = FarFieldReport {
                 used: FarField::Tree,
                 reason,
-                theta: Some(theta),
-                order: Some(ORDER),
+                theta: Some(params.theta),
+                order: Some(order),
                 estimated_error: Some(error),
             };
             return (tree, report);
         }
-        let predicted = (AIM * accuracy / error).cbrt().clamp(0.5, SMALLEST_SHRINK);
-        theta = (theta * predicted).max(SMALLEST_THETA);
+        tree.set_order(order.saturating_add(ORDER_STEP));
     }
+}
+
+/// Pseudo-random forces and torques in `[−½, ½)`, the same on every run:
+/// the check of loads that are not weights (every Krylov vector of a
+/// resistance solve is one).
+fn random_load(dim: usize) -> Vec<f64> {
+    let mut state = 0x9e37_79b9_7f4a_7c15_u64;
+    (0..dim)
+        .map(|_| {
+            state = state
+                .wrapping_mul(6_364_136_223_846_793_005)
+                .wrapping_add(1_442_695_040_888_963_407);
+            (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        })
+        .collect()
 }
 
 /// Sample targets: spread over the id range by a fixed stride, the same on
@@ -244,14 +322,22 @@ fn sample(n: usize) -> Vec<usize> {
 /// (the tree evaluated at those targets alone, [`TreeMobility::apply_at`]).
 pub fn sampled_error(p: &Particles, blocks: Blocks, tree: &TreeMobility, v: &[f64]) -> f64 {
     let targets = sample(p.len());
-    let approx = tree.apply_at(v, &targets);
+    relative_error(
+        blocks,
+        &tree.apply_at(v, &targets),
+        &tree.exact_at(v, &targets),
+    )
+}
+
+/// The relative 2-norm difference of `approx` from `exact`, translation
+/// (and rotation) components.
+fn relative_error(blocks: Blocks, approx: &[[f64; 6]], exact: &[[f64; 6]]) -> f64 {
     let components = if blocks.rotation() { 6 } else { 3 };
     let (mut diff, mut size) = (0.0, 0.0);
-    for (&i, a) in targets.iter().zip(&approx) {
-        let exact = exact_velocity(p, blocks, v, i);
+    for (a, e) in approx.iter().zip(exact) {
         for c in 0..components {
-            diff += (a[c] - exact[c]) * (a[c] - exact[c]);
-            size += exact[c] * exact[c];
+            diff += (a[c] - e[c]) * (a[c] - e[c]);
+            size += e[c] * e[c];
         }
     }
     if size == 0.0 {
@@ -259,37 +345,4 @@ pub fn sampled_error(p: &Particles, blocks: Blocks, tree: &TreeMobility, v: &[f6
     } else {
         (diff / size).sqrt()
     }
-}
-
-/// The exact velocity and angular velocity of target `i` (the latter zero
-/// without rotation) by the direct pair sum.
-fn exact_velocity(p: &Particles, blocks: Blocks, v: &[f64], i: usize) -> [f64; 6] {
-    let n = p.len();
-    let rotation = blocks.rotation();
-    let ai = p.radius[i];
-    let mut out = [0.0; 6];
-    let load = |j: usize, offset: usize| {
-        [
-            v[offset + 3 * j],
-            v[offset + 3 * j + 1],
-            v[offset + 3 * j + 2],
-        ]
-    };
-    for k in 0..3 {
-        out[k] = kernel::self_translation(ai) * v[3 * i + k];
-        if rotation {
-            out[3 + k] = kernel::self_rotation(ai) * v[3 * n + 3 * i + k];
-        }
-    }
-    let (mut u, mut w) = ([0.0; 3], [0.0; 3]);
-    for j in (0..n).filter(|&j| j != i) {
-        let d = [p.x[i] - p.x[j], p.y[i] - p.y[j], p.z[i] - p.z[j]];
-        let t = rotation.then(|| load(j, 3 * n));
-        kernel::add_pair_velocity(d, ai, p.radius[j], load(j, 0), t, &mut u, &mut w);
-    }
-    for k in 0..3 {
-        out[k] += u[k];
-        out[3 + k] += w[k];
-    }
-    out
 }

@@ -1,16 +1,19 @@
-//! A product of the tree: the loads sorted and packed, the cells' moments,
-//! then for every target leaf in parallel its near leaves by the direct
-//! sum's vector loop, its overlapping pairs by the kernel's exact forms, its
-//! far cells by their expansions, and the self terms.
+//! A product of the tree: the loads sorted and packed; the cells'
+//! multipoles, leaves first (P2M) and up the tree (M2M); the local
+//! expansions, down the tree (M2L from the far cells, L2L from the parent);
+//! then for every target leaf in parallel its local expansion at each target
+//! (L2P), its near leaves by the direct sum's vector loop, its overlapping
+//! pairs by the kernel's exact forms, and the self terms.
 
-use super::expansion::{expand, node_moments};
+use super::cartesian::Lanes;
+use super::channels::{self, shift_psi};
 use super::octree::{add_scaled, sub};
 use super::{Prepared, Sums, TreeMobility};
 use crate::kernel::{self, self_rotation, self_translation};
 use crate::neighbors::OverlapLists;
 use crate::operator::direct::{Accumulator, FAR_AWAY, LoadBlock, SourceBlock, Target, accumulate};
 use crate::particles::Particles;
-use crate::simd::{Path, Portable, Vector, WIDTH};
+use crate::simd::{Vector, WIDTH, dispatched};
 use crate::solver::LinearOperator;
 use rayon::prelude::*;
 
@@ -23,9 +26,11 @@ impl LinearOperator for TreeMobility {
         let n = self.structure.order.len();
         let rotation = self.blocks.rotation();
         let load = self.prepare(input);
+        let multipoles = self.multipoles(&load);
+        let locals = self.locals(&multipoles, None);
         let sums: Vec<Vec<Sums>> = (0..self.structure.leaves.len())
             .into_par_iter()
-            .map(|l| self.leaf_sums_dispatch(l, &load))
+            .map(|l| leaf_sums(self, l, &load, &locals))
             .collect();
         for (l, leaf_sums) in sums.iter().enumerate() {
             let node = &self.nodes[self.structure.leaves[l]];
@@ -41,8 +46,8 @@ impl LinearOperator for TreeMobility {
 }
 
 impl TreeMobility {
-    /// The loads in sorted order, the nodes' moments and the loads packed
-    /// like the leaves' sources: what every leaf's sums read.
+    /// The loads in sorted order and packed like the leaves' sources: what
+    /// the multipoles and every leaf's sums read.
     fn prepare(&self, input: &[f64]) -> Prepared {
         let n = self.structure.order.len();
         let rotation = self.blocks.rotation();
@@ -64,7 +69,6 @@ impl TreeMobility {
         } else {
             Vec::new()
         };
-        let moments = node_moments(&self.nodes, &self.x, &self.a, self.params.order, &f, &t);
         let loads: Vec<LoadBlock> = self
             .structure
             .slots
@@ -84,19 +88,52 @@ impl TreeMobility {
                 b
             })
             .collect();
-        Prepared {
-            f,
-            t,
-            moments,
-            loads,
+        Prepared { f, t, loads }
+    }
+
+    /// Every cell's multipole of the loads, [`super::cartesian::count`]`(p)`
+    /// coefficients per cell: the leaves from their spheres, then the inner
+    /// cells from their children, deepest level first.
+    fn multipoles(&self, load: &Prepared) -> Vec<Lanes> {
+        let len = self.plan.len();
+        let mut m = vec![[0.0; WIDTH]; self.nodes.len() * len];
+        m.par_chunks_mut(len)
+            .enumerate()
+            .filter(|(k, _)| self.nodes[*k].children == 0)
+            .for_each(|(k, out)| leaf_multipole(self, k, load, out));
+        for &(s, e) in self.structure.levels.iter().rev() {
+            let (head, children) = m.split_at_mut(e * len);
+            head[s * len..]
+                .par_chunks_mut(len)
+                .enumerate()
+                .filter(|(k, _)| self.nodes[s + k].children > 0)
+                .for_each(|(k, out)| parent_multipole(self, s + k, children, e, out));
         }
+        m
+    }
+
+    /// Every cell's local expansion (those of `needed` alone, if given),
+    /// parents before children: the parent's translated here plus the far
+    /// cells' multipoles converted.
+    fn locals(&self, multipoles: &[Lanes], needed: Option<&[bool]>) -> Vec<Lanes> {
+        let len = self.plan.len();
+        let mut l = vec![[0.0; WIDTH]; self.nodes.len() * len];
+        for &(s, e) in &self.structure.levels {
+            let (parents, level) = l.split_at_mut(s * len);
+            level[..(e - s) * len]
+                .par_chunks_mut(len)
+                .enumerate()
+                .filter(|(k, _)| self.structure.has_local[s + k] && needed.is_none_or(|n| n[s + k]))
+                .for_each(|(k, out)| local(self, s + k, parents, multipoles, out));
+        }
+        l
     }
 
     /// The velocity and angular velocity (zero without rotation) of the
     /// spheres `targets` (original indices) alone, the same numbers as
-    /// [`LinearOperator::apply`] gives them, from the sums of only the
-    /// leaves that hold them: the accuracy control's sampled check costs
-    /// the moments, O(N), instead of a whole product.
+    /// [`LinearOperator::apply`] gives them, from the local expansions of
+    /// only the cells above their leaves: the accuracy control's sampled
+    /// check costs the multipoles, O(N), instead of a whole product.
     pub fn apply_at(&self, input: &[f64], targets: &[usize]) -> Vec<[f64; 6]> {
         let load = self.prepare(input);
         let mut sorted = vec![0; self.structure.order.len()];
@@ -111,9 +148,19 @@ impl TreeMobility {
         let mut wanted: Vec<usize> = targets.iter().map(|&k| leaf_of(sorted[k])).collect();
         wanted.sort_unstable();
         wanted.dedup();
+        let mut needed = vec![false; self.nodes.len()];
+        for &l in &wanted {
+            let mut k = self.structure.leaves[l];
+            while !needed[k] {
+                needed[k] = true;
+                k = self.structure.parent[k] as usize;
+            }
+        }
+        let multipoles = self.multipoles(&load);
+        let locals = self.locals(&multipoles, Some(&needed));
         let sums: Vec<Vec<Sums>> = wanted
             .par_iter()
-            .map(|&l| self.leaf_sums_dispatch(l, &load))
+            .map(|&l| leaf_sums(self, l, &load, &locals))
             .collect();
         targets
             .iter()
@@ -128,132 +175,24 @@ impl TreeMobility {
             .collect()
     }
 
-    /// Runs [`Self::leaf_sums`] with the vector type of this process
-    /// ([`Path::current`]).
-    fn leaf_sums_dispatch(&self, l: usize, load: &Prepared) -> Vec<Sums> {
-        match Path::current() {
-            // SAFETY: `Path::current` names only a path the processor supports.
-            #[cfg(target_arch = "x86_64")]
-            Path::Avx512 => unsafe { self.leaf_sums_avx512(l, load) },
-            #[cfg(target_arch = "x86_64")]
-            Path::Avx2 => unsafe { self.leaf_sums_avx2(l, load) },
-            _ => self.leaf_sums_blocks::<Portable>(l, load),
+    /// The exact velocity and angular velocity of the spheres `targets`
+    /// (original indices): every pair summed by the direct sum's vector
+    /// loop over all the leaves' sources, overlaps by their exact forms.
+    /// The reference of the accuracy control, at the cost of `N` pairs per
+    /// target.
+    pub fn exact_at(&self, input: &[f64], targets: &[usize]) -> Vec<[f64; 6]> {
+        let load = self.prepare(input);
+        let mut sorted = vec![0; self.structure.order.len()];
+        for (i, &k) in self.structure.order.iter().enumerate() {
+            sorted[k] = i;
         }
-    }
-
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2,fma,avx512f")]
-    fn leaf_sums_avx512(&self, l: usize, load: &Prepared) -> Vec<Sums> {
-        self.leaf_sums_blocks::<crate::simd::Avx512>(l, load)
-    }
-
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2,fma")]
-    fn leaf_sums_avx2(&self, l: usize, load: &Prepared) -> Vec<Sums> {
-        self.leaf_sums_blocks::<crate::simd::Avx2>(l, load)
-    }
-
-    /// [`Self::leaf_sums`] with or without the rotation blocks.
-    #[inline(always)]
-    fn leaf_sums_blocks<V: Vector>(&self, l: usize, load: &Prepared) -> Vec<Sums> {
-        if self.blocks.rotation() {
-            self.leaf_sums::<V, true>(l, load)
-        } else {
-            self.leaf_sums::<V, false>(l, load)
-        }
-    }
-
-    /// Velocities (and angular velocities) of the targets of leaf `l`: the
-    /// near leaves by the direct sum's vector loop (far form, overlapping
-    /// pairs masked), the overlapping pairs by their exact forms, the far
-    /// nodes by their expansions, and the self terms.
-    #[inline(always)]
-    fn leaf_sums<V: Vector, const ROTATION: bool>(&self, l: usize, load: &Prepared) -> Vec<Sums> {
-        let Prepared {
-            f,
-            t,
-            moments,
-            loads,
-        } = load;
-        let node = &self.nodes[self.structure.leaves[l]];
-        let (fs, fe) = self.structure.far_ranges[l];
-        let (ns, ne) = self.structure.near_ranges[l];
-        let zero = V::splat(0.0);
-        // Plain loops, no closures: everything here must inline into the
-        // vector-feature caller to be compiled with its instructions.
-        let mut out = Vec::with_capacity(node.end - node.start);
-        for i in node.start..node.end {
-            let (xi, ai) = (self.x[i], self.a[i]);
-            let target = Target {
-                x: [V::splat(xi[0]), V::splat(xi[1]), V::splat(xi[2])],
-                a: V::splat(ai),
-                a2: V::splat(ai * ai),
-            };
-            let mut acc = Accumulator {
-                u: [zero; 3],
-                w: [zero; 3],
-            };
-            for &s in &self.structure.near[ns..ne] {
-                let (b0, b1) = self.structure.block_ranges[s as usize];
-                accumulate::<V, ROTATION>(
-                    &self.source_blocks[b0..b1],
-                    &loads[b0..b1],
-                    &target,
-                    &mut acc,
-                );
-            }
-            let mut u = [acc.u[0].sum(), acc.u[1].sum(), acc.u[2].sum()];
-            let mut w = [acc.w[0].sum(), acc.w[1].sum(), acc.w[2].sum()];
-            for &j in self.overlaps.partners(i) {
-                self.add_pair(xi, ai, j, f, t, &mut u, &mut w);
-            }
-            add_scaled(&mut u, self_translation(ai), f[i]);
-            if ROTATION {
-                add_scaled(&mut w, self_rotation(ai), t[i]);
-            }
-            out.push((u, w));
-        }
-        // Far nodes: the leaf's targets share the list, WIDTH at a time (the
-        // last group repeats its last target in the unused lanes).
-        for group in (node.start..node.end).step_by(WIDTH) {
-            let mut lanes = [[0.0; WIDTH]; 4];
-            for (l, i) in (group..group + WIDTH).enumerate() {
-                let i = i.min(node.end - 1);
-                lanes[0][l] = self.x[i][0];
-                lanes[1][l] = self.x[i][1];
-                lanes[2][l] = self.x[i][2];
-                lanes[3][l] = self.a[i];
-            }
-            let x = [V::load(&lanes[0]), V::load(&lanes[1]), V::load(&lanes[2])];
-            let a = V::load(&lanes[3]);
-            let mut u = [zero; 3];
-            let mut w = [zero; 3];
-            for &s in &self.structure.far[fs..fe] {
-                let s = s as usize;
-                expand(
-                    &self.nodes[s],
-                    &moments[s],
-                    self.params.order,
-                    ROTATION,
-                    x,
-                    a,
-                    &mut u,
-                    &mut w,
-                );
-            }
-            let (u, w) = (
-                [u[0].store(), u[1].store(), u[2].store()],
-                [w[0].store(), w[1].store(), w[2].store()],
-            );
-            for l in 0..WIDTH.min(node.end - group) {
-                let (ut, wt) = &mut out[group + l - node.start];
-                for c in 0..3 {
-                    ut[c] += u[c][l];
-                    wt[c] += w[c][l];
-                }
-            }
-        }
-        out
+        targets
+            .par_iter()
+            .map(|&k| {
+                let (u, w) = exact_sums(self, sorted[k], &load);
+                [u[0], u[1], u[2], w[0], w[1], w[2]]
+            })
+            .collect()
     }
 
     /// The exact, overlap-aware pair blocks of source `j` at target `xi`.
@@ -271,6 +210,210 @@ impl TreeMobility {
         let t = self.blocks.rotation().then(|| t[j]);
         kernel::add_pair_velocity(sub(xi, self.x[j]), ai, self.a[j], f[j], t, u, w);
     }
+
+    /// The overlapping pairs and the self term of sorted target `i`.
+    fn add_overlaps_and_self(&self, i: usize, load: &Prepared, u: &mut [f64; 3], w: &mut [f64; 3]) {
+        let (xi, ai) = (self.x[i], self.a[i]);
+        for &j in self.overlaps.partners(i) {
+            self.add_pair(xi, ai, j, &load.f, &load.t, u, w);
+        }
+        add_scaled(u, self_translation(ai), load.f[i]);
+        if self.blocks.rotation() {
+            add_scaled(w, self_rotation(ai), load.t[i]);
+        }
+    }
+}
+
+dispatched! {
+    /// The multipole of leaf `k` from its spheres (P2M).
+    fn leaf_multipole => leaf_multipole_with(tree: &TreeMobility, k: usize, load: &Prepared, out: &mut [Lanes]) -> ()
+}
+
+#[inline(always)]
+fn leaf_multipole_with<V: Vector>(
+    tree: &TreeMobility,
+    k: usize,
+    load: &Prepared,
+    out: &mut [Lanes],
+) {
+    let plan = &tree.plan;
+    let node = &tree.nodes[k];
+    let rotation = tree.blocks.rotation();
+    let mut scratch = vec![0.0; plan.len()];
+    for j in node.start..node.end {
+        let delta = sub(tree.x[j], node.centre);
+        let t = rotation.then(|| load.t[j]);
+        let (q, d) = channels::source::<V>(delta, tree.a[j], load.f[j], t);
+        plan.p2m(delta, q, Some(d), &mut scratch, out);
+    }
+}
+
+dispatched! {
+    /// The multipole of inner cell `k` from its children's (M2M), which
+    /// `children` holds from node `first` on.
+    fn parent_multipole => parent_multipole_with(tree: &TreeMobility, k: usize, children: &[Lanes], first: usize, out: &mut [Lanes]) -> ()
+}
+
+#[inline(always)]
+fn parent_multipole_with<V: Vector>(
+    tree: &TreeMobility,
+    k: usize,
+    children: &[Lanes],
+    first: usize,
+    out: &mut [Lanes],
+) {
+    let plan = &tree.plan;
+    let len = plan.len();
+    let node = &tree.nodes[k];
+    let mut scratch = vec![0.0; len];
+    let mut moved = vec![[0.0; WIDTH]; len];
+    for c in node.first_child..node.first_child + node.children {
+        let h = sub(tree.nodes[c].centre, node.centre);
+        moved.copy_from_slice(&children[(c - first) * len..(c - first + 1) * len]);
+        shift_psi(&mut moved, h);
+        plan.m2m::<V>(h, &moved, &mut scratch, out);
+    }
+}
+
+dispatched! {
+    /// The local expansion of cell `k`: its parent's (in `parents`)
+    /// translated (L2L) plus its far cells' multipoles converted (M2L).
+    fn local => local_with(tree: &TreeMobility, k: usize, parents: &[Lanes], multipoles: &[Lanes], out: &mut [Lanes]) -> ()
+}
+
+#[inline(always)]
+fn local_with<V: Vector>(
+    tree: &TreeMobility,
+    k: usize,
+    parents: &[Lanes],
+    multipoles: &[Lanes],
+    out: &mut [Lanes],
+) {
+    let s = &tree.structure;
+    let plan = &tree.plan;
+    let len = plan.len();
+    let node = &tree.nodes[k];
+    let mut scratch = vec![0.0; len];
+    let mut moved = vec![[0.0; WIDTH]; len];
+    let parent = s.parent[k] as usize;
+    if k > 0 && s.has_local[parent] {
+        let h = sub(node.centre, tree.nodes[parent].centre);
+        moved.copy_from_slice(&parents[parent * len..(parent + 1) * len]);
+        shift_psi(&mut moved, [-h[0], -h[1], -h[2]]);
+        plan.l2l::<V>(h, &moved, &mut scratch, out);
+    }
+    let (fs, fe) = s.lists.far_ranges[k];
+    for &far in &s.lists.far[fs as usize..fe as usize] {
+        let far = far as usize;
+        let r = sub(node.centre, tree.nodes[far].centre);
+        moved.copy_from_slice(&multipoles[far * len..(far + 1) * len]);
+        shift_psi(&mut moved, [-r[0], -r[1], -r[2]]);
+        plan.m2l::<V>(r, &moved, &mut scratch, out);
+    }
+}
+
+dispatched! {
+    /// Velocities (and angular velocities) of the targets of leaf `l`.
+    fn leaf_sums => leaf_sums_with(tree: &TreeMobility, l: usize, load: &Prepared, locals: &[Lanes]) -> Vec<Sums>
+}
+
+#[inline(always)]
+fn leaf_sums_with<V: Vector>(
+    tree: &TreeMobility,
+    l: usize,
+    load: &Prepared,
+    locals: &[Lanes],
+) -> Vec<Sums> {
+    if tree.blocks.rotation() {
+        leaf_sums_blocks::<V, true>(tree, l, load, locals)
+    } else {
+        leaf_sums_blocks::<V, false>(tree, l, load, locals)
+    }
+}
+
+/// The targets of leaf `l`: the near leaves by the direct sum's vector loop
+/// (far form, overlapping pairs masked), the overlapping pairs by their
+/// exact forms, the self terms, and the leaf's local expansion.
+#[inline(always)]
+fn leaf_sums_blocks<V: Vector, const ROTATION: bool>(
+    tree: &TreeMobility,
+    l: usize,
+    load: &Prepared,
+    locals: &[Lanes],
+) -> Vec<Sums> {
+    let s = &tree.structure;
+    let plan = &tree.plan;
+    let k = s.leaves[l];
+    let node = &tree.nodes[k];
+    let (ns, ne) = s.lists.near_ranges[k];
+    let zero = V::splat(0.0);
+    let local = &locals[k * plan.len()..(k + 1) * plan.len()];
+    let mut scratch = vec![0.0; plan.len()];
+    // Plain loops, no closures: everything here must inline into the
+    // vector-feature caller to be compiled with its instructions.
+    let mut out = Vec::with_capacity(node.end - node.start);
+    for i in node.start..node.end {
+        let (xi, ai) = (tree.x[i], tree.a[i]);
+        let target = Target {
+            x: [V::splat(xi[0]), V::splat(xi[1]), V::splat(xi[2])],
+            a: V::splat(ai),
+            a2: V::splat(ai * ai),
+        };
+        let mut acc = Accumulator {
+            u: [zero; 3],
+            w: [zero; 3],
+        };
+        for &src in &s.lists.near[ns as usize..ne as usize] {
+            let (b0, b1) = s.block_ranges[src as usize];
+            accumulate::<V, ROTATION>(
+                &tree.source_blocks[b0..b1],
+                &load.loads[b0..b1],
+                &target,
+                &mut acc,
+            );
+        }
+        let mut u = [acc.u[0].sum(), acc.u[1].sum(), acc.u[2].sum()];
+        let mut w = [acc.w[0].sum(), acc.w[1].sum(), acc.w[2].sum()];
+        tree.add_overlaps_and_self(i, load, &mut u, &mut w);
+        if s.has_local[k] {
+            let z = sub(xi, node.centre);
+            let e = plan.l2p::<V>(z, local, &mut scratch);
+            let (uf, wf) = channels::velocities(&e, z, ai, ROTATION);
+            add_scaled(&mut u, 1.0, uf);
+            add_scaled(&mut w, 1.0, wf);
+        }
+        out.push((u, w));
+    }
+    out
+}
+
+dispatched! {
+    /// The exact sums of sorted target `i` over every source.
+    fn exact_sums => exact_sums_with(tree: &TreeMobility, i: usize, load: &Prepared) -> Sums
+}
+
+#[inline(always)]
+fn exact_sums_with<V: Vector>(tree: &TreeMobility, i: usize, load: &Prepared) -> Sums {
+    let (xi, ai) = (tree.x[i], tree.a[i]);
+    let target = Target {
+        x: [V::splat(xi[0]), V::splat(xi[1]), V::splat(xi[2])],
+        a: V::splat(ai),
+        a2: V::splat(ai * ai),
+    };
+    let zero = V::splat(0.0);
+    let mut acc = Accumulator {
+        u: [zero; 3],
+        w: [zero; 3],
+    };
+    if tree.blocks.rotation() {
+        accumulate::<V, true>(&tree.source_blocks, &load.loads, &target, &mut acc);
+    } else {
+        accumulate::<V, false>(&tree.source_blocks, &load.loads, &target, &mut acc);
+    }
+    let mut u = [acc.u[0].sum(), acc.u[1].sum(), acc.u[2].sum()];
+    let mut w = [acc.w[0].sum(), acc.w[1].sum(), acc.w[2].sum()];
+    tree.add_overlaps_and_self(i, load, &mut u, &mut w);
+    (u, w)
 }
 
 /// The overlapping pairs of the sorted spheres.

@@ -1,79 +1,92 @@
-//! The grand mobility by a Barnes–Hut octree (docs/MODEL.md §8).
+//! The grand mobility by an octree with cell–cell expansions
+//! (docs/MODEL.md §8).
 //!
 //! Built once per configuration: spheres sorted by Morton code, an octree of
 //! contiguous ranges of the sorted spheres (leaves of at most `leaf_size`),
-//! and for every target leaf two interaction lists made by one traversal:
-//! the source nodes it sees from far enough away to replace by an
-//! expansion, and the source leaves it sums exactly. Each product then
-//! computes the nodes' moments of the input loads and evaluates the lists,
-//! in parallel over target leaves, each leaf owning its output rows.
+//! and the interaction lists of a dual traversal: for every cell, the
+//! source cells far enough away to exchange as expansions, and for every
+//! leaf the source leaves it sums pair by pair. Each product then forms the
+//! cells' multipoles of the loads (P2M at the leaves, M2M up the tree),
+//! turns the far cells' multipoles into local expansions (M2L) and passes
+//! them down (L2L), and evaluates, in parallel over target leaves, each
+//! leaf owning its output rows: the local expansion at every target (L2P),
+//! the near leaves by the direct sum's vector loop, the overlapping pairs
+//! by their exact forms, and the self terms.
 //!
-//! A node is **far** from a target leaf when, with `d` the distance between
-//! their centres and `b` their radii (largest centre distance to a sphere),
-//! `b_S ≤ θ (d − b_L)` — the expansion's relative error is then of order
-//! `θ^(p+1)` for expansion order `p` — and no sphere of one can overlap a
-//! sphere of the other, `d − b_L − b_S ≥ a_max,L + a_max,S`, so that every
-//! pair it replaces obeys the far RPY form. Everything else is summed
-//! exactly with the overlap-aware blocks of [`crate::kernel::pair`].
+//! A source cell is **far** from a target cell when, with `d` the distance
+//! between their centres and `b` their reaches (largest centre distance to a
+//! sphere), `b_t + b_s ≤ θ d` — the expansions' relative error is then of
+//! order `θ^(p+1)` for expansion order `p` — and no sphere of one can
+//! overlap a sphere of the other, `d − b_t − b_s ≥ a_max,t + a_max,s`, so
+//! that every pair it replaces obeys the far RPY form. Everything else is
+//! summed exactly with the overlap-aware blocks of [`crate::kernel::pair`].
 //!
 //! The stages are modules of their own: `octree` (cells, Morton order and
-//! the traversal that makes the interaction lists; no physics), `expansion`
-//! (the moments of a cell and their expansions at targets) and `evaluate`
-//! (a product: near sums, far expansions, self terms), so that one stage
-//! can be replaced without touching the others.
+//! the traversal that makes the interaction lists; no physics),
+//! `cartesian` (Laplace expansions of any order, no physics), `channels`
+//! (the RPY far field as eight Laplace potentials) and `evaluate` (a
+//! product), so that one stage can be replaced without touching the others.
 
+mod cartesian;
+mod channels;
 mod evaluate;
-mod expansion;
 mod octree;
 
 use super::direct::{LoadBlock, SourceBlock};
 use super::{Blocks, Mobility};
 use crate::neighbors::OverlapLists;
 use crate::particles::Particles;
+use cartesian::Plan;
 use evaluate::{overlap_lists, pack_sources};
-use expansion::Moments;
 use octree::{
-    Node, build, fit_nodes, interaction_lists, leaf_layout, morton_order, sorted_spheres,
+    Lists, Node, build, fit_nodes, interaction_lists, leaf_layout, levels, morton_order, parents,
+    sorted_spheres,
 };
-use rayon::prelude::*;
 use std::sync::Arc;
 
 /// How the tree trades accuracy for speed.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
 pub struct TreeParams {
-    /// Opening angle θ: a node is expanded when its radius is at most θ
-    /// times its distance from the target leaf's nearest point.
+    /// Opening angle θ: two cells exchange expansions when the sum of
+    /// their reaches is at most θ times the distance of their centres.
     pub theta: f64,
-    /// Expansion order of the force moments: 0 (sums), 1 (and first
-    /// moments), 2 (and second moments, translation only).
+    /// Expansion order `p`: multipoles and local expansions keep every
+    /// term of total degree up to `p` ([`MAX_ORDER`] at most), for every
+    /// block of the grand mobility alike.
     pub order: u8,
     /// Largest number of spheres in a leaf.
     pub leaf_size: usize,
 }
 
+/// The largest expansion order: past it the Cartesian derivatives of
+/// `1/r` lose more to rounding than a higher order gains.
+pub const MAX_ORDER: u8 = 24;
+
 impl Default for TreeParams {
     fn default() -> Self {
         Self {
             theta: 0.5,
-            order: 2,
+            order: 4,
             leaf_size: 32,
         }
     }
 }
 
 /// What a tree keeps when its spheres move ([`TreeMobility::refit`]): the
-/// sorted order, the leaves, their interaction lists and the lane layout of
-/// their packed sources.
+/// sorted order, the cells' depths and parents, the interaction lists, the
+/// lane layout of the leaves' packed sources and the expansions' tables.
 struct Structure {
     /// `order[k]`: the original index of the k-th sphere in Morton order.
     order: Vec<usize>,
     /// Leaf node indices, in breadth-first order (not that of their ranges).
     leaves: Vec<usize>,
-    /// Per leaf: far nodes and near leaves, as ranges of `far` and `near`.
-    far_ranges: Vec<(usize, usize)>,
-    far: Vec<u32>,
-    near_ranges: Vec<(usize, usize)>,
-    near: Vec<u32>,
+    /// The node ranges of each depth, and every node's parent.
+    levels: Vec<(usize, usize)>,
+    parent: Vec<u32>,
+    /// Whether a node's local expansion is not zero: it or an ancestor has
+    /// far cells.
+    has_local: Vec<bool>,
+    lists: Lists,
     /// `block_ranges[node]`: a leaf's blocks of `WIDTH` packed sources
     /// (padded per leaf); `slots`: the sorted sphere of every lane (`None`
     /// for padding).
@@ -87,6 +100,8 @@ pub struct TreeMobility {
     params: TreeParams,
     /// Shared with the refits of this tree.
     structure: Arc<Structure>,
+    /// The expansions' index tables of `params.order`.
+    plan: Arc<Plan>,
     /// Sorted centres and radii.
     x: Vec<[f64; 3]>,
     a: Vec<f64>,
@@ -107,7 +122,6 @@ struct Prepared {
     /// Forces and torques in sorted order (torques empty without rotation).
     f: Vec<[f64; 3]>,
     t: Vec<[f64; 3]>,
-    moments: Vec<Moments>,
     /// The loads packed like the leaves' sources.
     loads: Vec<LoadBlock>,
 }
@@ -115,6 +129,10 @@ struct Prepared {
 impl TreeMobility {
     /// Builds the tree and the interaction lists for `particles`.
     pub fn new(particles: &Particles, blocks: Blocks, params: TreeParams) -> Self {
+        let params = TreeParams {
+            order: params.order.min(MAX_ORDER),
+            ..params
+        };
         let (codes, order) = morton_order(particles);
         let (x, a) = sorted_spheres(particles, &order);
         let mut nodes = build(&codes, params.leaf_size.max(1));
@@ -122,26 +140,18 @@ impl TreeMobility {
         let leaves: Vec<usize> = (0..nodes.len())
             .filter(|&k| nodes[k].children == 0)
             .collect();
+        let levels = levels(&nodes);
+        let parent = parents(&nodes);
         // The interaction lists and the overlapping pairs (an R*-tree query)
         // are independent: build them side by side.
-        let (lists, overlaps): (Vec<(Vec<u32>, Vec<u32>)>, _) = rayon::join(
-            || {
-                leaves
-                    .par_iter()
-                    .map(|&leaf| interaction_lists(&nodes, leaf, params.theta))
-                    .collect()
-            },
+        let (lists, overlaps) = rayon::join(
+            || interaction_lists(&nodes, &levels, params.theta),
             || overlap_lists(&x, &a),
         );
-        let (mut far, mut near) = (Vec::new(), Vec::new());
-        let (mut far_ranges, mut near_ranges) = (Vec::new(), Vec::new());
-        far.reserve(lists.iter().map(|(f, _)| f.len()).sum());
-        near.reserve(lists.iter().map(|(_, nl)| nl.len()).sum());
-        for (f, nl) in lists {
-            far_ranges.push((far.len(), far.len() + f.len()));
-            far.extend(f);
-            near_ranges.push((near.len(), near.len() + nl.len()));
-            near.extend(nl);
+        let mut has_local = vec![false; nodes.len()];
+        for k in 0..nodes.len() {
+            let (s, e) = lists.far_ranges[k];
+            has_local[k] = e > s || (k > 0 && has_local[parent[k] as usize]);
         }
         let (block_ranges, slots) = leaf_layout(&nodes, &leaves);
         let source_blocks = pack_sources(&slots, &x, &a);
@@ -151,19 +161,29 @@ impl TreeMobility {
             structure: Arc::new(Structure {
                 order,
                 leaves,
-                far_ranges,
-                far,
-                near_ranges,
-                near,
+                levels,
+                parent,
+                has_local,
+                lists,
                 block_ranges,
                 slots,
             }),
+            plan: Arc::new(Plan::new(usize::from(params.order))),
             x,
             a,
             nodes,
             source_blocks,
             overlaps,
         }
+    }
+
+    /// The same tree with expansions of order `order` (at most
+    /// [`MAX_ORDER`]): the cells and interaction lists depend on θ alone, so
+    /// the accuracy control raises the order without rebuilding them.
+    pub fn set_order(&mut self, order: u8) {
+        let order = order.min(MAX_ORDER);
+        self.params.order = order;
+        self.plan = Arc::new(Plan::new(usize::from(order)));
     }
 
     /// The same tree for the same spheres moved to the positions of
@@ -189,6 +209,7 @@ impl TreeMobility {
             blocks: self.blocks,
             params: self.params,
             structure: Arc::clone(structure),
+            plan: Arc::clone(&self.plan),
             source_blocks: pack_sources(&structure.slots, &x, &a),
             overlaps: overlap_lists(&x, &a),
             x,
@@ -215,5 +236,49 @@ impl Mobility for TreeMobility {
 
     fn particles(&self) -> usize {
         self.structure.order.len()
+    }
+}
+
+/// How much work a product of the tree does: what the bench reports per
+/// target, to aim the next speed-up by measurement.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+pub struct TreeCounts {
+    /// Cells of the tree.
+    pub cells: usize,
+    /// Leaves among them.
+    pub leaves: usize,
+    /// Multipole-to-local conversions.
+    pub conversions: usize,
+    /// Pairs summed one by one in the near field (including each target
+    /// with itself, which the vector loop masks).
+    pub near_pairs: usize,
+    /// Coefficients of one expansion (eight potentials each).
+    pub coefficients: usize,
+}
+
+impl TreeMobility {
+    /// The work of one product.
+    pub fn counts(&self) -> TreeCounts {
+        let s = &self.structure;
+        let size = |k: usize| self.nodes[k].end - self.nodes[k].start;
+        let near_pairs = s
+            .leaves
+            .iter()
+            .map(|&k| {
+                let (b, e) = s.lists.near_ranges[k];
+                let sources: usize = s.lists.near[b as usize..e as usize]
+                    .iter()
+                    .map(|&j| size(j as usize))
+                    .sum();
+                sources * size(k)
+            })
+            .sum();
+        TreeCounts {
+            cells: self.nodes.len(),
+            leaves: s.leaves.len(),
+            conversions: s.lists.far.len(),
+            near_pairs,
+            coefficients: self.plan.len(),
+        }
     }
 }

@@ -1,8 +1,8 @@
 //! The octree's geometry, with no physics: spheres in Morton order, cells
 //! as contiguous ranges of them (breadth first, children contiguous), each
 //! cell's centre, reach and largest sphere, and the dual traversal that
-//! gives every target leaf its far cells and near leaves under the opening
-//! angle θ (docs/MODEL.md §8).
+//! gives every cell the cells it expands and every leaf the leaves it sums
+//! under the opening angle θ (docs/MODEL.md §8).
 
 use crate::particles::Particles;
 use crate::simd::WIDTH;
@@ -167,24 +167,137 @@ pub(super) fn build(codes: &[u64], leaf_size: usize) -> Vec<Node> {
     nodes
 }
 
-/// The far nodes and near leaves of target leaf `leaf`.
-pub(super) fn interaction_lists(nodes: &[Node], leaf: usize, theta: f64) -> (Vec<u32>, Vec<u32>) {
-    let target = &nodes[leaf];
-    let (mut far, mut near) = (Vec::new(), Vec::new());
-    let mut stack = vec![0usize];
-    while let Some(k) = stack.pop() {
-        let s = &nodes[k];
-        let d = dot(sub(s.centre, target.centre), sub(s.centre, target.centre)).sqrt();
-        let clear = d - target.radius - s.radius >= target.max_sphere + s.max_sphere;
-        if clear && s.radius <= theta * (d - target.radius) {
-            far.push(k as u32);
-        } else if s.children == 0 {
-            near.push(k as u32);
-        } else {
-            stack.extend((s.first_child..s.first_child + s.children).rev());
+/// The tree's depths: the nodes of depth `d` are `levels[d].0 .. levels[d].1`
+/// (breadth first, so a level's children are the next level).
+pub(super) fn levels(nodes: &[Node]) -> Vec<(usize, usize)> {
+    let mut levels = vec![(0, 1)];
+    loop {
+        let (s, e) = *levels.last().expect("the root's level");
+        let next = nodes[s..e]
+            .iter()
+            .filter(|n| n.children > 0)
+            .map(|n| n.first_child + n.children)
+            .max();
+        match next {
+            Some(end) => levels.push((e, end)),
+            None => return levels,
         }
     }
-    (far, near)
+}
+
+/// Every node's parent (the root its own).
+pub(super) fn parents(nodes: &[Node]) -> Vec<u32> {
+    let mut parent = vec![0; nodes.len()];
+    for (k, n) in nodes.iter().enumerate() {
+        parent[n.first_child..n.first_child + n.children].fill(k as u32);
+    }
+    parent
+}
+
+/// What each node exchanges: the source cells whose multipoles it turns
+/// into its local expansion (`far`, any node), and the source leaves it
+/// sums pair by pair (`near`, leaves only), as ranges per node.
+pub(super) struct Lists {
+    pub(super) far_ranges: Vec<(u32, u32)>,
+    pub(super) far: Vec<u32>,
+    pub(super) near_ranges: Vec<(u32, u32)>,
+    pub(super) near: Vec<u32>,
+}
+
+/// Whether source `s` may be expanded at target `t`: the expansions
+/// converge, `b_t + b_s ≤ θ d` (`d` the distance of their centres, `b`
+/// their reaches), and no sphere of one overlaps a sphere of the other, so
+/// that every pair they stand for obeys the far form.
+pub(super) fn separated(t: &Node, s: &Node, theta: f64) -> bool {
+    let d = dot(sub(s.centre, t.centre), sub(s.centre, t.centre)).sqrt();
+    let reach = t.radius + s.radius;
+    reach <= theta * d && d - reach >= t.max_sphere + s.max_sphere
+}
+
+/// The interaction lists of a dual traversal (Dehnen, J. Comput. Phys. 179
+/// (2002)), breadth first: every node receives from its parent the source
+/// cells not yet accounted for (the root: the root). A separated source
+/// goes to `far`; otherwise the larger of the two is split: a target leaf
+/// opens the source (or sums it, if a leaf too), an inner target passes the
+/// source on to its children unless the source is the larger. Every
+/// (target sphere, source sphere) pair is then counted once, in the far
+/// list of one ancestor of the target or the near list of its leaf.
+pub(super) fn interaction_lists(nodes: &[Node], levels: &[(usize, usize)], theta: f64) -> Lists {
+    let parent = parents(nodes);
+    let mut far_of = vec![Vec::new(); nodes.len()];
+    let mut near_of = vec![Vec::new(); nodes.len()];
+    let mut handed: Vec<Vec<u32>> = vec![vec![0]];
+    let mut handed_from = 0;
+    for &(s, e) in levels {
+        let results: Vec<(Vec<u32>, Vec<u32>, Vec<u32>)> = (s..e)
+            .into_par_iter()
+            .map(|t| {
+                let given = if t == 0 {
+                    &handed[0]
+                } else {
+                    &handed[parent[t] as usize - handed_from]
+                };
+                visit(nodes, t, given, theta)
+            })
+            .collect();
+        handed = Vec::with_capacity(results.len());
+        for (t, (far, near, pass)) in (s..e).zip(results) {
+            far_of[t] = far;
+            near_of[t] = near;
+            handed.push(pass);
+        }
+        handed_from = s;
+    }
+    let flatten = |lists: Vec<Vec<u32>>| {
+        let mut ranges = Vec::with_capacity(lists.len());
+        let mut all = Vec::with_capacity(lists.iter().map(Vec::len).sum());
+        for l in lists {
+            ranges.push((all.len() as u32, (all.len() + l.len()) as u32));
+            all.extend(l);
+        }
+        (ranges, all)
+    };
+    let (far_ranges, far) = flatten(far_of);
+    let (near_ranges, near) = flatten(near_of);
+    Lists {
+        far_ranges,
+        far,
+        near_ranges,
+        near,
+    }
+}
+
+/// The far sources, near leaves and sources handed on of target `t`, given
+/// the sources `given` by its parent.
+fn visit(nodes: &[Node], t: usize, given: &[u32], theta: f64) -> (Vec<u32>, Vec<u32>, Vec<u32>) {
+    let target = &nodes[t];
+    let (mut far, mut near, mut pass) = (Vec::new(), Vec::new(), Vec::new());
+    let mut stack: Vec<u32> = given.iter().rev().copied().collect();
+    while let Some(k) = stack.pop() {
+        let s = &nodes[k as usize];
+        if separated(target, s, theta) {
+            far.push(k);
+        } else if target.children == 0 {
+            if s.children == 0 {
+                near.push(k);
+            } else {
+                stack.extend(
+                    (s.first_child..s.first_child + s.children)
+                        .rev()
+                        .map(|c| c as u32),
+                );
+            }
+        } else if s.children == 0 || target.radius >= s.radius {
+            pass.push(k);
+        } else {
+            stack.extend(
+                (s.first_child..s.first_child + s.children)
+                    .rev()
+                    .map(|c| c as u32),
+            );
+        }
+    }
+    (far, near, pass)
 }
 
 /// The Morton order of `particles`: every centre quantised to

@@ -1,0 +1,595 @@
+//! Cartesian Taylor expansions of the Laplace potential `1/r`, of any order
+//! `p`, for [`WIDTH`] potentials at once (the channels of
+//! [`super::channels`], one per vector lane): the multipole (P2M), its
+//! translation to a parent (M2M), its conversion to a local expansion
+//! (M2L), the local expansion's translation to a child (L2L) and its
+//! evaluation with first and second derivatives (L2P) (docs/MODEL.md §8).
+//!
+//! With multi-indices `m = (m₁, m₂, m₃)`, `|m| = m₁ + m₂ + m₃`,
+//! `m! = m₁! m₂! m₃!`, `hᵐ = h₁^m₁ h₂^m₂ h₃^m₃` and `D_k(R) = ∂ᵏ(1/|R|)`:
+//!
+//! ```text
+//! multipole about c:    M_m = Σ_j q_j (−δ_j)ᵐ/m!  + Σ_j Σ_i d_ji (−δ_j)^(m−e_i)/(m−e_i)!
+//!                       φ(x) = Σ_m M_m D_m(x − c),   δ_j = y_j − c
+//! M2M (child c', h = c' − c):   M_m ← Σ_{k≤m} M'_k (−h)^(m−k)/(m−k)!
+//! M2L (R = c_t − c_s):          L_n = Σ_{|m| ≤ p−|n|} M_m D_{n+m}(R)
+//!                               φ(c_t + z) = Σ_n L_n zⁿ/n!
+//! L2L (child c', h = c' − c):   L'_k = Σ_{n≥k} L_n h^(n−k)/(n−k)!
+//! ```
+//!
+//! for charges `q_j` and dipoles `d_j` (potential `d·∇_x (1/|x − y|)`), all
+//! truncated at total degree `p`. The derivatives obey the recurrence
+//! (from `∇²(1/r) = 0` and Euler's relation; cf. Lindsay & Krasny,
+//! J. Comput. Phys. 172 (2001))
+//!
+//! ```text
+//! |k| r² D_k = −(2|k| − 1) Σ_i k_i R_i D_{k−e_i} − (|k| − 1) Σ_i k_i (k_i − 1) D_{k−2e_i}.
+//! ```
+//!
+//! Multi-indices are stored in graded order (all of degree 0, then 1, …),
+//! so the indices of degree at most `q` are a prefix of length
+//! [`count`]`(q)`: the M2L sum over `|m| ≤ p − |n|` runs over a contiguous
+//! run of multipole coefficients.
+
+use crate::simd::{Vector, WIDTH};
+
+/// One coefficient of every channel.
+pub(super) type Lanes = [f64; WIDTH];
+
+/// Number of multi-indices of total degree at most `q`: `C(q + 3, 3)`.
+pub(super) const fn count(q: usize) -> usize {
+    (q + 1) * (q + 2) * (q + 3) / 6
+}
+
+/// The index tables of one expansion order, built once per tree.
+#[derive(Debug)]
+pub(super) struct Plan {
+    order: usize,
+    /// `monomial_step[m] = (k, axis, 1/m_axis)` with `m = k + e_axis`, for
+    /// every `m` but 0: `hᵐ/m! = h^k/k! · h_axis / m_axis`.
+    monomial_step: Vec<(u32, u8, f64)>,
+    /// The derivative recurrence of every `k` but 0, as terms `(index of
+    /// k − e_i or k − 2e_i, coefficient, axis i or 3 for none)`, in runs
+    /// `recurrence_runs[k]` of `recurrence`.
+    recurrence: Vec<(u32, f64, u8)>,
+    recurrence_runs: Vec<(u32, u32)>,
+    /// The M2L sums in blocks of four local coefficients `n` of one degree
+    /// `d`, which share the multipole terms `m = 0 .. count(p − d)`: each
+    /// block's run of `m2l_sum` holds, for every `m`, the indices of the
+    /// four `n + m` (padding repeats the block's first `n`).
+    m2l_blocks: Vec<M2lBlock>,
+    m2l_sum: Vec<[u32; M2L_BLOCK]>,
+    /// Every pair `k ≤ m`: `(m, k, m − k)`, for M2M and L2L.
+    shifts: Vec<(u32, u32, u32)>,
+    /// `index of n + e_a` for `n` of degree ≤ p − 1, and of `n + e_a + e_b`
+    /// (`ab` = xx, yy, zz, xy, xz, yz) for degree ≤ p − 2.
+    plus_one: [Vec<u32>; 3],
+    plus_two: [Vec<u32>; 6],
+}
+
+/// Where the multi-index `m` is stored in graded order: after every index
+/// of lower degree `d`, then by falling `m₁`, then by falling `m₂`.
+pub(super) const fn index_of(m: [usize; 3]) -> usize {
+    let d = m[0] + m[1] + m[2];
+    let below = if d == 0 { 0 } else { count(d - 1) };
+    below + (d - m[0]) * (d - m[0] + 1) / 2 + (d - m[0] - m[1])
+}
+
+/// Local coefficients per M2L block.
+const M2L_BLOCK: usize = 4;
+
+/// Four local coefficients of one degree and where their sums are listed.
+#[derive(Debug)]
+struct M2lBlock {
+    n: [u32; M2L_BLOCK],
+    used: usize,
+    start: usize,
+    terms: usize,
+}
+
+/// The pairs `(a, b)` of the packed symmetric second derivatives.
+pub(super) const PAIRS: [(usize, usize); 6] = [(0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2)];
+
+impl Plan {
+    /// The tables of expansions truncated at total degree `order`.
+    pub(super) fn new(order: usize) -> Self {
+        let p = order;
+        let mut indices = Vec::with_capacity(count(p));
+        for degree in 0..=p {
+            for a in (0..=degree).rev() {
+                for b in (0..=degree - a).rev() {
+                    indices.push([a, b, degree - a - b]);
+                }
+            }
+        }
+        debug_assert!(indices.iter().enumerate().all(|(k, &m)| index_of(m) == k));
+        let index = |m: [usize; 3]| index_of(m) as u32;
+        let minus = |m: [usize; 3], axis: usize, by: usize| {
+            let mut k = m;
+            k[axis] -= by;
+            k
+        };
+        let mut monomial_step = vec![(0, 0, 0.0)];
+        let mut recurrence = Vec::new();
+        let mut recurrence_runs = vec![(0, 0)];
+        for &m in &indices[1..] {
+            let axis = (0..3).find(|&i| m[i] > 0).expect("m is not 0");
+            monomial_step.push((index(minus(m, axis, 1)), axis as u8, 1.0 / m[axis] as f64));
+            let degree = (m[0] + m[1] + m[2]) as f64;
+            let start = recurrence.len() as u32;
+            for i in 0..3 {
+                let ki = m[i] as f64;
+                if m[i] >= 1 {
+                    let c = -(2.0 * degree - 1.0) * ki / degree;
+                    recurrence.push((index(minus(m, i, 1)), c, i as u8));
+                }
+                if m[i] >= 2 {
+                    let c = -(degree - 1.0) * ki * (ki - 1.0) / degree;
+                    recurrence.push((index(minus(m, i, 2)), c, 3));
+                }
+            }
+            recurrence_runs.push((start, recurrence.len() as u32));
+        }
+        let mut m2l_blocks = Vec::new();
+        let mut m2l_sum = Vec::new();
+        for d in 0..=p {
+            let first = if d == 0 { 0 } else { count(d - 1) };
+            let of_degree: Vec<usize> = (first..count(d)).collect();
+            for group in of_degree.chunks(M2L_BLOCK) {
+                let mut n = [group[0] as u32; M2L_BLOCK];
+                for (slot, &k) in n.iter_mut().zip(group) {
+                    *slot = k as u32;
+                }
+                let terms = count(p - d);
+                let start = m2l_sum.len();
+                for m in &indices[..terms] {
+                    m2l_sum.push(n.map(|k| {
+                        let k = indices[k as usize];
+                        index([k[0] + m[0], k[1] + m[1], k[2] + m[2]])
+                    }));
+                }
+                m2l_blocks.push(M2lBlock {
+                    n,
+                    used: group.len(),
+                    start,
+                    terms,
+                });
+            }
+        }
+        let mut shifts = Vec::new();
+        for (mi, m) in indices.iter().enumerate() {
+            for (ki, k) in indices.iter().enumerate() {
+                if (0..3).all(|i| k[i] <= m[i]) {
+                    let diff = index([m[0] - k[0], m[1] - k[1], m[2] - k[2]]);
+                    shifts.push((mi as u32, ki as u32, diff));
+                }
+            }
+        }
+        let below = |q: Option<usize>| q.map_or(0, count);
+        let plus_one = [0, 1, 2].map(|a| {
+            indices[..below(p.checked_sub(1))]
+                .iter()
+                .map(|n| {
+                    let mut k = *n;
+                    k[a] += 1;
+                    index(k)
+                })
+                .collect()
+        });
+        let plus_two = PAIRS.map(|(a, b)| {
+            indices[..below(p.checked_sub(2))]
+                .iter()
+                .map(|n| {
+                    let mut k = *n;
+                    k[a] += 1;
+                    k[b] += 1;
+                    index(k)
+                })
+                .collect()
+        });
+        Self {
+            order,
+            monomial_step,
+            recurrence,
+            recurrence_runs,
+            m2l_blocks,
+            m2l_sum,
+            shifts,
+            plus_one,
+            plus_two,
+        }
+    }
+
+    /// Coefficients per expansion.
+    pub(super) fn len(&self) -> usize {
+        count(self.order)
+    }
+
+    /// `hᵐ/m!` for every `m`, into `out` (length [`Self::len`]).
+    #[inline(always)]
+    pub(super) fn monomials(&self, h: [f64; 3], out: &mut [f64]) {
+        out[0] = 1.0;
+        for k in 1..out.len() {
+            let (prev, axis, inv) = self.monomial_step[k];
+            out[k] = out[prev as usize] * h[axis as usize] * inv;
+        }
+    }
+
+    /// `D_k(R) = ∂ᵏ(1/|R|)` for every `k`, into `out` (length
+    /// [`Self::len`]).
+    #[inline(always)]
+    pub(super) fn derivatives(&self, r: [f64; 3], out: &mut [f64]) {
+        let r2 = r[0] * r[0] + r[1] * r[1] + r[2] * r[2];
+        let inv_r2 = 1.0 / r2;
+        let rr = [r[0], r[1], r[2], 1.0];
+        out[0] = inv_r2.sqrt();
+        for k in 1..out.len() {
+            let (s, e) = self.recurrence_runs[k];
+            let mut sum = 0.0;
+            for &(prev, c, axis) in &self.recurrence[s as usize..e as usize] {
+                sum += c * rr[axis as usize] * out[prev as usize];
+            }
+            out[k] = sum * inv_r2;
+        }
+    }
+
+    /// Adds the multipole about the cell centre of a source at `delta` from
+    /// it, with `charges` and, per axis, `dipoles` in every channel, to `m`.
+    /// `scratch` holds [`Self::len`] values.
+    #[inline(always)]
+    pub(super) fn p2m<V: Vector>(
+        &self,
+        delta: [f64; 3],
+        charges: V,
+        dipoles: Option<[V; 3]>,
+        scratch: &mut [f64],
+        m: &mut [Lanes],
+    ) {
+        self.monomials([-delta[0], -delta[1], -delta[2]], scratch);
+        for (mk, &w) in m.iter_mut().zip(scratch.iter()) {
+            *mk = V::splat(w).mul_add(charges, V::load(mk)).store();
+        }
+        if let Some(d) = dipoles {
+            for (a, plus) in self.plus_one.iter().enumerate() {
+                for (&k, &w) in plus.iter().zip(scratch.iter()) {
+                    let mk = &mut m[k as usize];
+                    *mk = V::splat(w).mul_add(d[a], V::load(mk)).store();
+                }
+            }
+        }
+    }
+
+    /// Adds the multipole `child`, about a centre `h` from the parent's, to
+    /// the parent's `parent`.
+    #[inline(always)]
+    pub(super) fn m2m<V: Vector>(
+        &self,
+        h: [f64; 3],
+        child: &[Lanes],
+        scratch: &mut [f64],
+        parent: &mut [Lanes],
+    ) {
+        self.monomials([-h[0], -h[1], -h[2]], scratch);
+        for &(m, k, diff) in &self.shifts {
+            let pm = &mut parent[m as usize];
+            let w = V::splat(scratch[diff as usize]);
+            *pm = w.mul_add(V::load(&child[k as usize]), V::load(pm)).store();
+        }
+    }
+
+    /// Adds the local expansion about `c_t` of the multipole `m` about
+    /// `c_s`, `r = c_t − c_s`, to `local`. `scratch` holds [`Self::len`]
+    /// values.
+    #[inline(always)]
+    pub(super) fn m2l<V: Vector>(
+        &self,
+        r: [f64; 3],
+        m: &[Lanes],
+        scratch: &mut [f64],
+        local: &mut [Lanes],
+    ) {
+        self.derivatives(r, scratch);
+        // Four local coefficients at a time, each multipole term loaded once
+        // for the four; four independent sums, so that the FMAs do not wait
+        // on each other.
+        for block in &self.m2l_blocks {
+            let mut acc = [V::splat(0.0); M2L_BLOCK];
+            let sums = &self.m2l_sum[block.start..block.start + block.terms];
+            for (mk, nm) in m.iter().zip(sums) {
+                let mv = V::load(mk);
+                for q in 0..M2L_BLOCK {
+                    acc[q] = V::splat(scratch[nm[q] as usize]).mul_add(mv, acc[q]);
+                }
+            }
+            for q in 0..block.used {
+                let ln = &mut local[block.n[q] as usize];
+                *ln = (V::load(ln) + acc[q]).store();
+            }
+        }
+    }
+
+    /// Adds the local expansion `parent`, translated to a child's centre `h`
+    /// from the parent's, to the child's `child`.
+    #[inline(always)]
+    pub(super) fn l2l<V: Vector>(
+        &self,
+        h: [f64; 3],
+        parent: &[Lanes],
+        scratch: &mut [f64],
+        child: &mut [Lanes],
+    ) {
+        self.monomials(h, scratch);
+        for &(n, k, diff) in &self.shifts {
+            let ck = &mut child[k as usize];
+            let w = V::splat(scratch[diff as usize]);
+            *ck = w.mul_add(V::load(&parent[n as usize]), V::load(ck)).store();
+        }
+    }
+
+    /// The local expansion `local` at `z` from its centre: the value, the
+    /// gradient and the second derivatives (packed as [`PAIRS`]) of every
+    /// channel. `scratch` holds [`Self::len`] values.
+    #[inline(always)]
+    pub(super) fn l2p<V: Vector>(
+        &self,
+        z: [f64; 3],
+        local: &[Lanes],
+        scratch: &mut [f64],
+    ) -> Evaluation<V> {
+        self.monomials(z, scratch);
+        // Plain loops, no closures: this must inline into the caller compiled
+        // with the vector instructions.
+        let zero = V::splat(0.0);
+        let mut value = zero;
+        for (l, &w) in local.iter().zip(scratch.iter()) {
+            value = V::splat(w).mul_add(V::load(l), value);
+        }
+        let mut gradient = [zero; 3];
+        for (g, plus) in gradient.iter_mut().zip(&self.plus_one) {
+            for (&k, &w) in plus.iter().zip(scratch.iter()) {
+                *g = V::splat(w).mul_add(V::load(&local[k as usize]), *g);
+            }
+        }
+        let mut second = [zero; 6];
+        for (h, plus) in second.iter_mut().zip(&self.plus_two) {
+            for (&k, &w) in plus.iter().zip(scratch.iter()) {
+                *h = V::splat(w).mul_add(V::load(&local[k as usize]), *h);
+            }
+        }
+        Evaluation {
+            value,
+            gradient,
+            second,
+        }
+    }
+}
+
+/// A local expansion evaluated at a point, every channel in its lane.
+#[derive(Clone, Copy, Debug)]
+pub(super) struct Evaluation<V> {
+    pub(super) value: V,
+    pub(super) gradient: [V; 3],
+    /// `∂_a ∂_b` for the pairs of [`PAIRS`].
+    pub(super) second: [V; 6],
+}
+
+#[cfg(test)]
+mod tests {
+    //! Every translation against the direct evaluation of the potentials it
+    //! represents, at an order where the truncation error is far below the
+    //! tolerance (separation ratio 1/4 at order 14: 4⁻¹⁵ ≈ 1e-9).
+
+    use super::*;
+    use crate::simd::Portable;
+
+    const ORDER: usize = 14;
+
+    /// Charges and dipoles in channels 0..WIDTH: each source has a charge
+    /// in every channel and a dipole (varying with the channel).
+    struct Source {
+        y: [f64; 3],
+        q: Lanes,
+        d: [Lanes; 3],
+    }
+
+    fn sources(centre: [f64; 3], spread: f64) -> Vec<Source> {
+        let mut state = 12345u64;
+        let mut next = || {
+            state = state
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        (0..20)
+            .map(|_| Source {
+                y: [0, 1, 2].map(|k| centre[k] + spread * next()),
+                q: [0; WIDTH].map(|_| next()),
+                d: [0, 1, 2].map(|_| [0; WIDTH].map(|_| next())),
+            })
+            .collect()
+    }
+
+    /// The exact potential, gradient and second derivatives at `x`.
+    fn exact(sources: &[Source], x: [f64; 3]) -> (Lanes, [Lanes; 3], [Lanes; 6]) {
+        let (mut v, mut g, mut h) = ([0.0; WIDTH], [[0.0; WIDTH]; 3], [[0.0; WIDTH]; 6]);
+        // Derivatives of 1/|x − y| with respect to x to third order, by the
+        // same recurrence at a high order (checked against closed forms in
+        // `derivatives_match_closed_forms`).
+        let plan = Plan::new(4);
+        let mut d = vec![0.0; plan.len()];
+        for s in sources {
+            plan.derivatives([x[0] - s.y[0], x[1] - s.y[1], x[2] - s.y[2]], &mut d);
+            let e = |m: [usize; 3]| d[index_of(m)];
+            let plus = |m: [usize; 3], a: usize| {
+                let mut k = m;
+                k[a] += 1;
+                k
+            };
+            for c in 0..WIDTH {
+                let dip = |m: [usize; 3]| (0..3).map(|a| s.d[a][c] * e(plus(m, a))).sum::<f64>();
+                v[c] += s.q[c] * e([0, 0, 0]) + dip([0, 0, 0]);
+                for (a, ga) in g.iter_mut().enumerate() {
+                    let m = plus([0, 0, 0], a);
+                    ga[c] += s.q[c] * e(m) + dip(m);
+                }
+                for (ab, &(a, b)) in PAIRS.iter().enumerate() {
+                    let m = plus(plus([0, 0, 0], a), b);
+                    h[ab][c] += s.q[c] * e(m) + dip(m);
+                }
+            }
+        }
+        (v, g, h)
+    }
+
+    fn multipole(plan: &Plan, sources: &[Source], centre: [f64; 3]) -> Vec<Lanes> {
+        let mut m = vec![[0.0; WIDTH]; plan.len()];
+        let mut scratch = vec![0.0; plan.len()];
+        for s in sources {
+            let delta = [0, 1, 2].map(|k| s.y[k] - centre[k]);
+            let d = s.d.map(|d| Portable::load(&d));
+            plan.p2m(delta, Portable::load(&s.q), Some(d), &mut scratch, &mut m);
+        }
+        m
+    }
+
+    /// The multipole's potential at `x` directly: `Σ_m M_m D_m(x − c)`.
+    fn multipole_value(plan: &Plan, m: &[Lanes], centre: [f64; 3], x: [f64; 3]) -> Lanes {
+        let mut d = vec![0.0; plan.len()];
+        plan.derivatives([0, 1, 2].map(|k| x[k] - centre[k]), &mut d);
+        let mut v = [0.0; WIDTH];
+        for (mk, dk) in m.iter().zip(&d) {
+            for c in 0..WIDTH {
+                v[c] += mk[c] * dk;
+            }
+        }
+        v
+    }
+
+    fn relative(approx: &[f64], exact: &[f64]) -> f64 {
+        let diff: f64 = approx.iter().zip(exact).map(|(a, e)| (a - e).powi(2)).sum();
+        let size: f64 = exact.iter().map(|e| e * e).sum();
+        (diff / size).sqrt()
+    }
+
+    #[test]
+    fn derivatives_match_closed_forms() {
+        let plan = Plan::new(3);
+        let r = [0.3, -1.2, 0.7];
+        let mut d = vec![0.0; plan.len()];
+        plan.derivatives(r, &mut d);
+        let r2: f64 = r.iter().map(|x| x * x).sum();
+        let n = r2.sqrt();
+        assert!((d[index_of([0, 0, 0])] - 1.0 / n).abs() < 1e-15);
+        assert!((d[index_of([0, 1, 0])] + r[1] / n.powi(3)).abs() < 1e-15);
+        let xz = 3.0 * r[0] * r[2] / n.powi(5);
+        assert!((d[index_of([1, 0, 1])] - xz).abs() < 1e-14);
+        let xx = 3.0 * r[0] * r[0] / n.powi(5) - 1.0 / n.powi(3);
+        assert!((d[index_of([2, 0, 0])] - xx).abs() < 1e-14);
+        // ∂x∂y∂z(1/r) = −15 x y z / r⁷.
+        let xyz = -15.0 * r[0] * r[1] * r[2] / n.powi(7);
+        assert!((d[index_of([1, 1, 1])] - xyz).abs() < 1e-14);
+        // Harmonic: the Laplacian of every derivative vanishes.
+        let lap = d[index_of([3, 0, 0])] + d[index_of([1, 2, 0])] + d[index_of([1, 0, 2])];
+        assert!(lap.abs() < 1e-13, "{lap}");
+    }
+
+    #[test]
+    fn p2m_matches_the_direct_potential() {
+        let plan = Plan::new(ORDER);
+        let centre = [0.1, 0.2, -0.1];
+        let src = sources(centre, 1.0);
+        let m = multipole(&plan, &src, centre);
+        let x = [3.0, -2.5, 2.0];
+        let approx = multipole_value(&plan, &m, centre, x);
+        let error = relative(&approx, &exact(&src, x).0);
+        assert!(error < 1e-8, "P2M error {error:e}");
+    }
+
+    #[test]
+    fn m2m_equals_the_multipole_about_the_new_centre() {
+        let plan = Plan::new(ORDER);
+        let child = [0.3, -0.2, 0.25];
+        let parent = [0.0, 0.1, -0.2];
+        let src = sources(child, 0.5);
+        let direct = multipole(&plan, &src, parent);
+        let mut moved = vec![[0.0; WIDTH]; plan.len()];
+        let mut scratch = vec![0.0; plan.len()];
+        let h = [0, 1, 2].map(|k| child[k] - parent[k]);
+        plan.m2m::<Portable>(h, &multipole(&plan, &src, child), &mut scratch, &mut moved);
+        // Translation is exact degree by degree: the same polynomial moments.
+        let flat = |m: &[Lanes]| m.iter().flatten().copied().collect::<Vec<_>>();
+        let error = relative(&flat(&moved), &flat(&direct));
+        assert!(error < 1e-13, "M2M error {error:e}");
+    }
+
+    #[test]
+    fn m2l_and_l2p_match_the_direct_potential_and_derivatives() {
+        let plan = Plan::new(ORDER);
+        let (cs, ct) = ([0.0, 0.0, 0.0], [4.0, 3.0, -2.0]);
+        let src = sources(cs, 1.0);
+        let mut local = vec![[0.0; WIDTH]; plan.len()];
+        let mut scratch = vec![0.0; plan.len()];
+        let r = [0, 1, 2].map(|k| ct[k] - cs[k]);
+        plan.m2l::<Portable>(r, &multipole(&plan, &src, cs), &mut scratch, &mut local);
+        let z = [0.4, -0.3, 0.5];
+        let x = [0, 1, 2].map(|k| ct[k] + z[k]);
+        let e = plan.l2p::<Portable>(z, &local, &mut scratch);
+        let (v, g, h) = exact(&src, x);
+        assert!(relative(&e.value.store(), &v) < 1e-7);
+        for (a, (approx, exact)) in e.gradient.iter().zip(&g).enumerate() {
+            let err = relative(&approx.store(), exact);
+            assert!(err < 1e-6, "gradient {a}: {err:e}");
+        }
+        for (ab, (approx, exact)) in e.second.iter().zip(&h).enumerate() {
+            let err = relative(&approx.store(), exact);
+            assert!(err < 1e-5, "second derivative {ab}: {err:e}");
+        }
+    }
+
+    #[test]
+    fn l2l_keeps_the_local_expansion() {
+        let plan = Plan::new(ORDER);
+        let (cs, ct) = ([0.0, 0.0, 0.0], [5.0, -4.0, 3.0]);
+        let src = sources(cs, 1.0);
+        let mut scratch = vec![0.0; plan.len()];
+        let mut parent = vec![[0.0; WIDTH]; plan.len()];
+        let r = [0, 1, 2].map(|k| ct[k] - cs[k]);
+        plan.m2l::<Portable>(r, &multipole(&plan, &src, cs), &mut scratch, &mut parent);
+        let h = [0.5, 0.4, -0.3];
+        let mut child = vec![[0.0; WIDTH]; plan.len()];
+        plan.l2l::<Portable>(h, &parent, &mut scratch, &mut child);
+        let z = [0.2, -0.3, 0.1];
+        let x = [0, 1, 2].map(|k| ct[k] + h[k] + z[k]);
+        let e = plan.l2p::<Portable>(z, &child, &mut scratch);
+        let (v, g, _) = exact(&src, x);
+        assert!(relative(&e.value.store(), &v) < 1e-7);
+        for (approx, exact) in e.gradient.iter().zip(&g) {
+            assert!(relative(&approx.store(), exact) < 1e-6);
+        }
+    }
+
+    #[test]
+    fn the_error_falls_with_the_order() {
+        let (cs, ct) = ([0.0; 3], [3.0, 0.0, 0.0]);
+        let src = sources(cs, 1.0);
+        let z = [0.3, 0.2, -0.4];
+        let x = [0, 1, 2].map(|k| ct[k] + z[k]);
+        let v = exact(&src, x).0;
+        let errors: Vec<f64> = [2, 4, 6, 8, 10]
+            .iter()
+            .map(|&p| {
+                let plan = Plan::new(p);
+                let mut scratch = vec![0.0; plan.len()];
+                let mut local = vec![[0.0; WIDTH]; plan.len()];
+                plan.m2l::<Portable>(ct, &multipole(&plan, &src, cs), &mut scratch, &mut local);
+                relative(
+                    &plan.l2p::<Portable>(z, &local, &mut scratch).value.store(),
+                    &v,
+                )
+            })
+            .collect();
+        for w in errors.windows(2) {
+            assert!(w[1] < w[0] / 3.0, "errors {errors:?}");
+        }
+    }
+}
