@@ -26,8 +26,8 @@ pub enum FarField {
     /// The octree, its opening angle and expansion order chosen for
     /// `accuracy`.
     Tree,
-    /// The tree from [`crate::operator::far_field::TREE_FROM`] spheres on,
-    /// exact sums below.
+    /// The tree from [`crate::operator::far_field::tree_from`] spheres on
+    /// (a size that falls with the asked accuracy), exact sums below.
     Auto,
 }
 

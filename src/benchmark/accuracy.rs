@@ -4,7 +4,9 @@
 
 use super::{HeapProbe, cloud, relative_error, rigid_motion_problem, timed};
 use sediment::operator::far_field::tree_for_accuracy;
-use sediment::operator::{Blocks, DirectMobility, TreeMobility, TreeParams};
+use sediment::operator::{
+    Blocks, DirectMobility, StageSeconds, TreeCounts, TreeMobility, TreeParams,
+};
 use sediment::problem::solve;
 use sediment::scene::{FarField, Method};
 use sediment::solver::LinearOperator;
@@ -79,7 +81,8 @@ pub fn tree_pareto(n: usize, orders: &[u8], thetas: &[f64]) -> Vec<TreePoint> {
 pub struct TreeScale {
     pub n: usize,
     pub theta: f64,
-    /// The accuracy control: θ from the θ³ law and sampled checks.
+    /// The accuracy control: θ and the order from the measured error laws
+    /// and sampled checks.
     pub choose_seconds: f64,
     /// Building the chosen tree alone.
     pub build_seconds: f64,
@@ -120,6 +123,82 @@ pub fn tree_scaling(n: usize, accuracy: f64, direct: bool) -> TreeScale {
         error_exact,
         peak_mib,
     }
+}
+
+/// Pseudo-random forces (and torques) in `[−½, ½)`: a Krylov vector's kind
+/// of load.
+pub fn random_loads(dim: usize) -> Vec<f64> {
+    let mut state = 7u64;
+    (0..dim)
+        .map(|_| {
+            state = state
+                .wrapping_mul(6_364_136_223_846_793_005)
+                .wrapping_add(1_442_695_040_888_963_407);
+            (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        })
+        .collect()
+}
+
+/// The tree as the accuracy control builds it for one asked accuracy.
+#[derive(Clone, Debug)]
+pub struct AccuracyPoint {
+    pub accuracy: f64,
+    pub theta: f64,
+    pub order: u8,
+    /// The accuracy control, the tree's build included.
+    pub control_seconds: f64,
+    pub build_seconds: f64,
+    pub product_seconds: f64,
+    /// Relative 2-norm error of every velocity against the direct sum, for
+    /// the settling loads and for pseudo-random forces (and torques).
+    pub error_settling: f64,
+    pub error_random: f64,
+    /// The control's own sampled estimate.
+    pub sampled: f64,
+    pub counts: TreeCounts,
+    pub stages: StageSeconds,
+}
+
+/// The direct sum's product time and the tree at every asked accuracy on a
+/// cloud of `n`, settling and random loads checked against the direct sum.
+pub fn far_field_at_accuracies(
+    n: usize,
+    accuracies: &[f64],
+    blocks: Blocks,
+) -> (f64, Vec<AccuracyPoint>) {
+    let p = cloud(n, TREE_FRACTION, 1).particles;
+    let mut settling = settling_loads(n);
+    settling.resize(blocks.dim(n), 0.0);
+    let random = random_loads(blocks.dim(n));
+    let direct = DirectMobility::new(&p, blocks);
+    let (exact_settling, direct_seconds) = product(&direct, &settling);
+    let (exact_random, _) = product(&direct, &random);
+    drop(direct);
+    let points = accuracies
+        .iter()
+        .map(|&accuracy| {
+            let ((tree, report), control_seconds) =
+                timed(|| tree_for_accuracy(&p, blocks, accuracy, &[&settling], String::new()));
+            let (rebuilt, build_seconds) = timed(|| TreeMobility::new(&p, blocks, tree.params()));
+            drop(rebuilt);
+            let (u, product_seconds) = product(&tree, &settling);
+            let (w, _) = product(&tree, &random);
+            AccuracyPoint {
+                accuracy,
+                theta: tree.params().theta,
+                order: tree.params().order,
+                control_seconds,
+                build_seconds,
+                product_seconds,
+                error_settling: relative_error(&u, &exact_settling),
+                error_random: relative_error(&w, &exact_random),
+                sampled: report.estimated_error.unwrap_or(f64::NAN),
+                counts: tree.counts(),
+                stages: tree.stage_seconds(&settling),
+            }
+        })
+        .collect();
+    (direct_seconds, points)
 }
 
 /// One GMRES tolerance on the resistance problem.

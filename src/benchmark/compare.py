@@ -9,13 +9,16 @@ diagonally dominant pseudo-random matrix; a vectorised numpy direct sum of
 the RPY mobility of unit spheres (docs/MODEL.md section 3, far form,
 translation only) for each cloud, whose velocities it writes to "out" so that
 the caller can check them against its own; and, where fmm3dpy is installed,
-FMM3D's Stokes FMM (`stfmm3d`, eps = 1e-3, Stokeslets only) on each "fmm"
-cloud with its error against a direct Stokeslet sum on 200 targets. Thread
-counts come from the environment (OPENBLAS_NUM_THREADS and friends), set by
-the caller.
+FMM3D's Stokes FMM (`stfmm3d`, Stokeslets only) at eps 1e-1 ... 1e-6 on each
+"fmm" cloud with its error against a direct Stokeslet sum on 200 targets.
+SEDIMENT_FMM3D_PATH, if set, is a folder holding an fmm3dpy built with
+OpenMP (shared/tools/build_fmm3d_omp.sh), imported before the installed one.
+Thread counts come from the environment (OPENBLAS_NUM_THREADS,
+OMP_NUM_THREADS and friends), set by the caller.
 """
 
 import json
+import os
 import sys
 import time
 
@@ -23,10 +26,15 @@ import numpy as np
 import scipy
 import scipy.linalg
 
+FMM3D_PATH = os.environ.get("SEDIMENT_FMM3D_PATH")
+if FMM3D_PATH:
+    sys.path.insert(0, FMM3D_PATH)
 try:
     import fmm3dpy
 except ImportError:
     fmm3dpy = None
+
+FMM_EPS = [1e-1, 1e-2, 1e-3, 1e-4, 1e-5, 1e-6]
 
 
 def lu_seconds(n):
@@ -69,21 +77,24 @@ def stokeslets(x, f, count):
     return out
 
 
-def fmm_point(cloud):
+def fmm_points(cloud):
     x = np.loadtxt(cloud["positions"], delimiter=",", ndmin=2)
     f = np.loadtxt(cloud["forces"], delimiter=",", ndmin=2)
     fmm3dpy.stfmm3d(eps=1e-3, sources=x[:1000].T.copy(), stoklet=f[:1000].T.copy(), ifppreg=1)
-    start = time.perf_counter()
-    out = fmm3dpy.stfmm3d(eps=1e-3, sources=x.T.copy(), stoklet=f.T.copy(), ifppreg=1)
-    seconds = time.perf_counter() - start
     check = 200
     exact = stokeslets(x, f, check)
-    approx = np.asarray(out.pot).reshape(3, -1).T[:check]
-    # FMM3D's Stokeslet carries its own constant factor (1/2 in its
-    # documentation): fit it, then compare.
-    scale = np.sum(approx * exact) / np.sum(exact * exact)
-    error = np.linalg.norm(approx - scale * exact) / np.linalg.norm(scale * exact)
-    return {"n": len(x), "seconds": seconds, "error": error}
+    points = []
+    for eps in FMM_EPS:
+        start = time.perf_counter()
+        out = fmm3dpy.stfmm3d(eps=eps, sources=x.T.copy(), stoklet=f.T.copy(), ifppreg=1)
+        seconds = time.perf_counter() - start
+        approx = np.asarray(out.pot).reshape(3, -1).T[:check]
+        # FMM3D's Stokeslet carries its own constant factor (1/2 in its
+        # documentation): fit it, then compare.
+        scale = np.sum(approx * exact) / np.sum(exact * exact)
+        error = np.linalg.norm(approx - scale * exact) / np.linalg.norm(scale * exact)
+        points.append({"n": len(x), "eps": eps, "seconds": seconds, "error": error})
+    return points
 
 
 def main():
@@ -91,6 +102,7 @@ def main():
     out = {"numpy": np.__version__, "scipy": scipy.__version__, "lu": [], "direct": []}
     if fmm3dpy is not None:
         out["fmm3dpy"] = getattr(fmm3dpy, "__version__", "installed")
+        out["fmm3d_build"] = "openmp" if FMM3D_PATH else "wheel"
     for n in request["lu_sizes"]:
         out["lu"].append({"n": n, "seconds": lu_seconds(n)})
     for cloud in request["clouds"]:
@@ -104,7 +116,7 @@ def main():
     if fmm3dpy is None:
         out["fmm"] = None
     else:
-        out["fmm"] = [fmm_point(c) for c in request.get("fmm", [])]
+        out["fmm"] = [p for c in request.get("fmm", []) for p in fmm_points(c)]
     print(json.dumps(out))
 
 

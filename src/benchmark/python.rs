@@ -37,6 +37,7 @@ pub struct DirectPair {
 #[derive(Clone, Debug)]
 pub struct FmmPoint {
     pub n: usize,
+    pub eps: f64,
     pub seconds: f64,
     /// Against a direct Stokeslet sum on 200 targets.
     pub error: f64,
@@ -49,6 +50,8 @@ pub struct Comparison {
     pub direct: Vec<DirectPair>,
     /// `None` when fmm3dpy is not installed.
     pub fmm: Option<Vec<FmmPoint>>,
+    /// Which FMM3D: the OpenMP build or the PyPI wheel.
+    pub fmm_build: String,
 }
 
 /// faer's LU of the same kind of matrix as compare.py's (diagonally
@@ -190,6 +193,7 @@ pub fn compare(
             .iter()
             .map(|r| FmmPoint {
                 n: r["n"].as_u64().unwrap_or(0) as usize,
+                eps: r["eps"].as_f64().unwrap_or(f64::NAN),
                 seconds: r["seconds"].as_f64().unwrap_or(f64::NAN),
                 error: r["error"].as_f64().unwrap_or(f64::NAN),
             })
@@ -207,5 +211,11 @@ pub fn compare(
         lu,
         direct,
         fmm,
+        fmm_build: match reply["fmm3d_build"].as_str() {
+            Some("openmp") => {
+                format!("built with OpenMP by shared/tools/build_fmm3d_omp.sh, {threads} threads")
+            }
+            _ => "the PyPI wheel, single-threaded".into(),
+        },
     })
 }

@@ -3,7 +3,8 @@
 //! `--quick` for a smoke run).
 
 use super::accuracy::{
-    TreePoint, TreeScale, gmres_tolerance, tree_pareto, tree_resistance, tree_scaling,
+    AccuracyPoint, TreePoint, TreeScale, far_field_at_accuracies, gmres_tolerance, tree_pareto,
+    tree_resistance, tree_scaling,
 };
 use super::hard::{cluster_row, resistance_rows, stokes_rows};
 use super::resistance::{
@@ -46,6 +47,9 @@ pub struct Sets {
     /// GMRES tolerance study: size (6N, against LU) and tolerances.
     pub tolerance_n: usize,
     pub tolerances: Vec<f64>,
+    /// The tree at asked accuracies: size and accuracies.
+    pub accuracy_n: usize,
+    pub accuracies: Vec<f64>,
     /// Tree error against time: sizes, orders, θ.
     pub pareto_sizes: Vec<usize>,
     pub orders: Vec<u8>,
@@ -83,9 +87,11 @@ impl Sets {
             tree_accuracies: vec![1e-2, 1e-3, 1e-4, 1e-5],
             tolerance_n: 1000,
             tolerances: vec![1e-2, 1e-3, 1e-4, 1e-5, 1e-6, 1e-8, 1e-10, 1e-12],
-            pareto_sizes: vec![10_000, 100_000],
-            orders: vec![0, 1, 2],
-            thetas: vec![0.3, 0.4, 0.5, 0.6, 0.7, 0.8],
+            accuracy_n: 100_000,
+            accuracies: vec![1e-2, 1e-3, 1e-4, 1e-5, 1e-6, 1e-8],
+            pareto_sizes: vec![100_000],
+            orders: vec![2, 4, 6, 8, 10],
+            thetas: vec![0.4, 0.5, 0.6, 0.7],
             tree_sizes: vec![1_000, 10_000, 100_000, 1_000_000],
             tree_direct_up_to: 100_000,
             runs: vec![(1_000, 0.5), (10_000, 0.1), (100_000, 0.05)],
@@ -93,7 +99,7 @@ impl Sets {
             stokes: vec![1e-6, 1e-3, 1e-1, 1.0, 10.0],
             python_lu: vec![3000, 6000],
             python_direct: vec![1000, 5000],
-            python_fmm: vec![10_000, 100_000],
+            python_fmm: vec![100_000],
         }
     }
 
@@ -113,9 +119,11 @@ impl Sets {
             tree_accuracies: vec![1e-3],
             tolerance_n: 200,
             tolerances: vec![1e-3, 1e-6, 1e-10],
+            accuracy_n: 10_000,
+            accuracies: vec![1e-2, 1e-4],
             pareto_sizes: vec![10_000],
-            orders: vec![2],
-            thetas: vec![0.4, 0.6],
+            orders: vec![2, 4],
+            thetas: vec![0.5, 0.7],
             tree_sizes: vec![1_000, 10_000],
             tree_direct_up_to: 10_000,
             runs: vec![(200, 0.5), (1_000, 0.1)],
@@ -232,10 +240,10 @@ pub fn write(
         machine.stamp()
     );
     resistance_section(&mut r, sets, machine)?;
-    let tree = accuracy_section(&mut r, sets)?;
+    let (tree, at_accuracy) = accuracy_section(&mut r, sets)?;
     scaling_section(&mut r, sets, machine, work)?;
     hard_section(&mut r, sets);
-    python_section(&mut r, sets, machine, work, python, &tree);
+    python_section(&mut r, sets, machine, work, python, &tree, &at_accuracy)?;
     let _ = writeln!(
         r.md,
         "---\n\nThe whole run took {:.0} s.",
@@ -505,15 +513,91 @@ fn resistance_section(r: &mut Report, sets: &Sets, machine: &Machine) -> Result<
     )
 }
 
+/// The tree at asked accuracies: time, achieved errors, work per target
+/// and arithmetic rates.
+fn asked_accuracy_section(r: &mut Report, sets: &Sets) -> Vec<AccuracyPoint> {
+    let n = sets.accuracy_n;
+    r.section("The far field at an asked accuracy");
+    let (direct, points) = far_field_at_accuracies(n, &sets.accuracies, Blocks::Translation);
+    r.text(&format!(
+        "N = {n} spheres of radii 1 at random in a ball at volume fraction {:.0}%, \
+         translation (3N), the tree as the accuracy control builds it for each asked \
+         accuracy (`[solver] accuracy`). Errors: relative 2-norm error of every \
+         velocity against the direct sum (one product: {} s), for the settling \
+         loads and for pseudo-random forces; `sampled`: the control's own estimate \
+         on 256 targets. The control's time includes building the tree. Work per \
+         target: multipole-to-local conversions and near pairs; rates: the near \
+         pairs per second of the leaf stage, and the far stage's arithmetic \
+         (conversions × executed terms × 8 lanes × 2 flops) per second of the M2L \
+         and L2L stage.",
+        super::accuracy::TREE_FRACTION * 100.0,
+        secs(direct)
+    ));
+    let table: Vec<Vec<String>> = points
+        .iter()
+        .map(|p| {
+            let c = &p.counts;
+            let far_flops = (c.conversions * c.conversion_terms * 16) as f64;
+            vec![
+                sci(p.accuracy),
+                format!("{:.1}", p.theta),
+                p.order.to_string(),
+                secs(p.build_seconds),
+                secs(p.control_seconds),
+                secs(p.product_seconds),
+                sci(p.error_settling),
+                sci(p.error_random),
+                sci(p.sampled),
+                format!("{:.1}", c.conversions as f64 / n as f64),
+                format!("{:.0}", c.near_pairs as f64 / n as f64),
+                format!(
+                    "{} / {} / {}",
+                    secs(p.stages.multipoles),
+                    secs(p.stages.locals),
+                    secs(p.stages.leaves)
+                ),
+                format!("{:.2}", c.near_pairs as f64 / p.stages.leaves / 1e9),
+                format!("{:.1}", far_flops / p.stages.locals / 1e9),
+            ]
+        })
+        .collect();
+    r.table(
+        &[
+            "asked",
+            "θ",
+            "order",
+            "build s",
+            "control s (with a build)",
+            "product s",
+            "error, settling",
+            "error, random",
+            "sampled",
+            "conversions / target",
+            "near pairs / target",
+            "stages s (multipoles / far / leaves)",
+            "near 10⁹ pairs/s",
+            "far GFLOP/s",
+        ],
+        &table,
+    );
+    points
+}
+
 /// The tree and GMRES-tolerance sections; returns the tree-scaling rows
-/// (the FMM3D comparison sets them beside FMM3D's).
-fn accuracy_section(r: &mut Report, sets: &Sets) -> Result<Vec<TreeScale>, Error> {
+/// and the tree at asked accuracies (the FMM3D comparison sets them beside
+/// FMM3D's).
+fn accuracy_section(
+    r: &mut Report,
+    sets: &Sets,
+) -> Result<(Vec<TreeScale>, Vec<AccuracyPoint>), Error> {
+    let at_accuracy = asked_accuracy_section(r, sets);
     r.section("Speed against error: the far-field tree");
     r.text(&format!(
         "Clouds of unit spheres at random in a ball at volume fraction {:.0}%, \
          loads = weights plus a 10% pseudo-random sideways part, translation \
-         (3N). Error: relative 2-norm error of all velocities against the exact \
-         direct sum; time: building the tree plus one product.",
+         (3N), the tree at every (order, θ) of the table. Error: relative 2-norm \
+         error of all velocities against the exact direct sum; time: building \
+         the tree plus one product.",
         super::accuracy::TREE_FRACTION * 100.0
     ));
     for &n in &sets.pareto_sizes {
@@ -579,10 +663,11 @@ fn accuracy_section(r: &mut Report, sets: &Sets) -> Result<Vec<TreeScale>, Error
         )?;
     }
     r.text(
-        "Order 1 is no better than order 0 for settling loads (a cell's force \
-         dipole nearly vanishes when its forces are nearly parallel); order 2 \
-         removes the quadrupole error, which then falls as θ³. The accuracy \
-         control (`[solver] accuracy`) therefore uses order 2 and picks θ:",
+        "At a fixed θ the error falls about as θ^(p+1) with the order p, and the \
+         time grows as the conversions' C(p + 6, 6) terms; the accuracy control \
+         (`[solver] accuracy`) takes the widest θ that reaches the asked accuracy \
+         at a moderate order (docs/MODEL.md §8). At accuracy 1e-3 from 10³ \
+         spheres up:",
     );
     let scale: Vec<_> = sets
         .tree_sizes
@@ -742,7 +827,7 @@ fn accuracy_section(r: &mut Report, sets: &Sets) -> Result<Vec<TreeScale>, Error
             legend: SeriesLabelPosition::LowerLeft,
         },
     )?;
-    Ok(scale)
+    Ok((scale, at_accuracy))
 }
 
 fn scaling_section(
@@ -927,11 +1012,12 @@ fn python_section(
     work: &Path,
     enabled: bool,
     tree: &[TreeScale],
-) {
+    at_accuracy: &[AccuracyPoint],
+) -> Result<(), Error> {
     r.section("Against what a user would pick instead");
     if !enabled {
         r.text("Skipped (`--no-python`).");
-        return;
+        return Ok(());
     }
     let fmm_sizes: Vec<usize> = sets
         .python_fmm
@@ -994,41 +1080,65 @@ fn python_section(
             );
             match &c.fmm {
                 None => r.text("FMM3D: skipped (`pip install fmm3dpy` enables it)."),
-                Some(points) => {
-                    r.text(
-                        "FMM3D's Stokes FMM (`fmm3dpy.stfmm3d`, eps = 1e-3, the PyPI \
-                         wheel) on the tree table's clouds, beside the tree at accuracy \
-                         1e-3 (build + product, from the table above). FMM3D evaluates \
-                         bare Stokeslets (no RPY size terms, overlaps or rotation) and \
-                         its error is measured on 200 targets against a direct \
-                         Stokeslet sum; it over-delivers accuracy, so this is not a \
-                         comparison at equal error.",
-                    );
-                    let table: Vec<Vec<String>> = points
-                        .iter()
-                        .filter_map(|f| {
-                            let t = tree.iter().find(|t| t.n == f.n)?;
-                            Some(vec![
-                                f.n.to_string(),
-                                secs(f.seconds),
-                                sci(f.error),
-                                secs(t.build_seconds + t.product_seconds),
-                                sci(t.error),
-                            ])
-                        })
-                        .collect();
-                    r.table(
-                        &[
-                            "N",
-                            "FMM3D s",
-                            "FMM3D error",
-                            "sediment tree s",
-                            "sediment tree error",
-                        ],
-                        &table,
-                    );
-                }
+                Some(points) => fmm_table(r, points, at_accuracy, sets, &c.fmm_build)?,
             }
         }
     }
+    Ok(())
+}
+
+/// FMM3D at every eps beside the tree at every asked accuracy, as a table
+/// and as error against time.
+fn fmm_table(
+    r: &mut Report,
+    points: &[python::FmmPoint],
+    at_accuracy: &[AccuracyPoint],
+    sets: &Sets,
+    build: &str,
+) -> Result<(), Error> {
+    r.text(&format!(
+        "FMM3D's Stokes FMM (`fmm3dpy.stfmm3d`, {build}) on the same clouds and \
+         settling loads as the tree, at eps 1e-1 … 1e-6. FMM3D evaluates bare \
+         Stokeslets (no RPY size terms, overlaps or rotation); its error is \
+         measured on 200 targets against a direct Stokeslet sum. Compare at equal \
+         achieved error: the tree's rows are those of the tables above (build, \
+         accuracy control and product for the asked accuracies)."
+    ));
+    let table: Vec<Vec<String>> = points
+        .iter()
+        .map(|f| vec![f.n.to_string(), sci(f.eps), secs(f.seconds), sci(f.error)])
+        .collect();
+    r.table(&["N", "FMM3D eps", "FMM3D s", "FMM3D error"], &table);
+    let n = sets.accuracy_n;
+    let ours = |error: fn(&AccuracyPoint) -> f64| -> Vec<(f64, f64)> {
+        at_accuracy
+            .iter()
+            .map(|p| (p.control_seconds + p.product_seconds, error(p)))
+            .collect()
+    };
+    let mut series = vec![
+        Series::new("sediment tree, settling loads", ours(|p| p.error_settling)),
+        Series::new("sediment tree, random loads", ours(|p| p.error_random)),
+        Series::new(
+            "FMM3D stfmm3d",
+            points
+                .iter()
+                .filter(|f| f.n == n)
+                .map(|f| (f.seconds, f.error))
+                .collect(),
+        ),
+    ];
+    series.retain(|s| !s.points.is_empty());
+    r.plot(
+        &format!("fmm3d_{n}"),
+        &LinePlot {
+            title: format!("N = {n}: error against time, sediment's tree and FMM3D"),
+            x_label: "seconds (tree: build + control + product; FMM3D: one call)".into(),
+            y_label: "relative error of the velocities".into(),
+            log_x: true,
+            log_y: true,
+            series,
+            legend: SeriesLabelPosition::UpperRight,
+        },
+    )
 }

@@ -11,11 +11,31 @@ use crate::settings::{FarField, SolverSettings};
 use crate::solver::LinearOperator;
 use serde::Serialize;
 
-/// `far_field = "auto"` takes the tree from this many spheres on. Measured
-/// (docs/PERFORMANCE_HISTORY.md and `sediment bench`): at 2·10³ spheres the
-/// direct sum is several times faster than the tree, at 5·10⁴ the tree is
-/// ten times faster; the two cross between 10⁴ and 2·10⁴.
-pub const TREE_FROM: usize = 20_000;
+/// `far_field = "auto"` takes the tree from this many spheres on, by asked
+/// accuracy: where the tree (build, accuracy control and one product) is
+/// faster than one exact product. Measured with 2 threads on clouds at
+/// volume fraction 5% with pseudo-random loads, translation (3N; with
+/// rotation the tree wins at about two thirds of these sizes): the
+/// crossing lies near 7·10³ at 1e-2, 1.5·10⁴ at 1e-3, 2.8·10⁴ at 1e-4 and
+/// 10⁵ at 1e-6 (docs/PERFORMANCE.md, "The far field at an asked
+/// accuracy"). Below 1e-6 the sizes are extrapolated from the tree's cost
+/// growing as p⁶.
+const TREE_FROM: [(f64, usize); 6] = [
+    (1e-2, 8_000),
+    (1e-3, 15_000),
+    (1e-4, 30_000),
+    (1e-5, 50_000),
+    (1e-6, 100_000),
+    (0.0, 300_000),
+];
+
+/// The size from which `far_field = "auto"` takes the tree at `accuracy`.
+pub fn tree_from(accuracy: f64) -> usize {
+    TREE_FROM
+        .iter()
+        .find(|(from, _)| accuracy >= *from)
+        .map_or(TREE_FROM[TREE_FROM.len() - 1].1, |&(_, n)| n)
+}
 
 /// Targets whose exact velocities check the tree's error: with 256 the
 /// sampled relative error is within about ±15% of the error over every
@@ -141,19 +161,25 @@ impl FarFieldReport {
     }
 }
 
-/// Whether to use the tree: asked for, or `auto` and large enough.
-pub fn wants_tree(asked: FarField, n: usize) -> (bool, String) {
+/// Whether to use the tree: asked for, or `auto` and large enough for
+/// `accuracy` ([`tree_from`]).
+pub fn wants_tree(asked: FarField, n: usize, accuracy: f64) -> (bool, String) {
+    let from = tree_from(accuracy);
     match asked {
         FarField::Exact => (false, "asked for: exact pair sums".into()),
         FarField::Tree => (true, "asked for: the octree".into()),
-        FarField::Auto if n >= TREE_FROM => (
+        FarField::Auto if n >= from => (
             true,
-            format!("auto: the octree, since {n} spheres ≥ {TREE_FROM}, where it is faster"),
+            format!(
+                "auto: the octree, since {n} spheres ≥ {from}, from where it is faster \
+                 at accuracy {accuracy:e}"
+            ),
         ),
         FarField::Auto => (
             false,
             format!(
-                "auto: exact pair sums, since {n} spheres < {TREE_FROM}, where they are faster"
+                "auto: exact pair sums, since {n} spheres < {from}, below which they are \
+                 faster at accuracy {accuracy:e}"
             ),
         ),
     }
@@ -181,7 +207,7 @@ impl FarFieldChoice {
         settings: &SolverSettings,
         checks: &[&[f64]],
     ) -> (Self, Operator) {
-        let (tree, reason) = wants_tree(settings.far_field, p.len());
+        let (tree, reason) = wants_tree(settings.far_field, p.len(), settings.accuracy);
         if tree {
             let (tree, report) = tree_for_accuracy(p, blocks, settings.accuracy, checks, reason);
             let choice = Self {

@@ -13,7 +13,7 @@ pub mod tree;
 pub use dense::DenseMobility;
 pub use direct::DirectMobility;
 pub use far_field::{FarFieldReport, Operator};
-pub use tree::{TreeCounts, TreeMobility, TreeParams};
+pub use tree::{StageSeconds, TreeCounts, TreeMobility, TreeParams};
 
 use crate::solver::LinearOperator;
 

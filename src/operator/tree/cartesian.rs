@@ -200,6 +200,11 @@ impl Plan {
         }
     }
 
+    /// Multiply-adds of eight lanes in one M2L.
+    pub(super) fn conversion_terms(&self) -> usize {
+        self.m2l_blocks.iter().map(|b| b.terms * M2L_BLOCK).sum()
+    }
+
     /// Coefficients per expansion.
     pub(super) fn len(&self) -> usize {
         count(self.order)

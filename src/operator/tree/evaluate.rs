@@ -45,7 +45,39 @@ impl LinearOperator for TreeMobility {
     }
 }
 
+/// The seconds of a product's stages ([`TreeMobility::stage_seconds`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
+pub struct StageSeconds {
+    /// Sorting and packing the loads, P2M and M2M.
+    pub multipoles: f64,
+    /// M2L and L2L: the far field between cells.
+    pub locals: f64,
+    /// L2P, the near leaves' pair sums, overlaps and self terms.
+    pub leaves: f64,
+}
+
 impl TreeMobility {
+    /// One product of `input`, timed stage by stage, for the bench: the
+    /// same stages as [`LinearOperator::apply`], whose result it discards.
+    pub fn stage_seconds(&self, input: &[f64]) -> StageSeconds {
+        let start = std::time::Instant::now();
+        let load = self.prepare(input);
+        let multipoles = self.multipoles(&load);
+        let after_multipoles = start.elapsed().as_secs_f64();
+        let locals = self.locals(&multipoles, None);
+        let after_locals = start.elapsed().as_secs_f64();
+        let sums: Vec<Vec<Sums>> = (0..self.structure.leaves.len())
+            .into_par_iter()
+            .map(|l| leaf_sums(self, l, &load, &locals))
+            .collect();
+        drop(sums);
+        StageSeconds {
+            multipoles: after_multipoles,
+            locals: after_locals - after_multipoles,
+            leaves: start.elapsed().as_secs_f64() - after_locals,
+        }
+    }
+
     /// The loads in sorted order and packed like the leaves' sources: what
     /// the multipoles and every leaf's sums read.
     fn prepare(&self, input: &[f64]) -> Prepared {

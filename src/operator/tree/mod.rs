@@ -37,6 +37,7 @@ use super::{Blocks, Mobility};
 use crate::neighbors::OverlapLists;
 use crate::particles::Particles;
 use cartesian::Plan;
+pub use evaluate::StageSeconds;
 use evaluate::{overlap_lists, pack_sources};
 use octree::{
     Lists, Node, build, fit_nodes, interaction_lists, leaf_layout, levels, morton_order, parents,
@@ -67,7 +68,7 @@ impl Default for TreeParams {
         Self {
             theta: 0.5,
             order: 4,
-            leaf_size: 32,
+            leaf_size: 128,
         }
     }
 }
@@ -254,6 +255,10 @@ pub struct TreeCounts {
     pub near_pairs: usize,
     /// Coefficients of one expansion (eight potentials each).
     pub coefficients: usize,
+    /// Multiply-adds of eight lanes in one conversion as executed: the
+    /// pairs of multi-indices `(n, m)` with `|n| + |m| ≤ p` (`C(p + 6, 6)`),
+    /// the `n` padded to blocks of four.
+    pub conversion_terms: usize,
 }
 
 impl TreeMobility {
@@ -279,6 +284,7 @@ impl TreeMobility {
             conversions: s.lists.far.len(),
             near_pairs,
             coefficients: self.plan.len(),
+            conversion_terms: self.plan.conversion_terms(),
         }
     }
 }
