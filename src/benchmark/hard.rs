@@ -89,7 +89,7 @@ pub fn cluster_row(sparse: usize) -> ClusterCase {
         theta: report.theta.unwrap_or(f64::NAN),
         build_and_check_seconds,
         product_seconds,
-        sampled_error: sampled_error(&s.particles, Blocks::Translation, &tree, &loads),
+        sampled_error: sampled_error(Blocks::Translation, &tree, &loads),
     }
 }
 

@@ -42,6 +42,13 @@ pub fn tree_from(accuracy: f64) -> usize {
 /// sphere (the squared errors of the targets average over 256 draws).
 const SAMPLE_TARGETS: usize = 256;
 
+/// The sampled targets lie in this many leaves, spread over the tree:
+/// the tree's sums at them then cost the local expansions and near sums of
+/// a few leaves, not of the whole product, while the error's variation from
+/// leaf to leaf (how far a target sits from its cells' centres) is sampled
+/// by 32 independent draws.
+const SAMPLE_LEAVES: usize = 32;
+
 /// The sampled error must be at most this fraction of the asked accuracy,
 /// the margin for the sample's spread.
 const SAMPLE_MARGIN: f64 = 0.7;
@@ -292,7 +299,7 @@ pub fn tree_for_accuracy(
     let params = tree_params_for(accuracy);
     let mut tree = TreeMobility::new(p, blocks, params);
     let random = random_load(blocks.dim(p.len()));
-    let targets = sample(p.len());
+    let targets = tree.sample_targets(SAMPLE_LEAVES, SAMPLE_TARGETS);
     let exact: Vec<Vec<[f64; 6]>> = checks
         .iter()
         .copied()
@@ -337,17 +344,10 @@ fn random_load(dim: usize) -> Vec<f64> {
         .collect()
 }
 
-/// Sample targets: spread over the id range by a fixed stride, the same on
-/// every run.
-fn sample(n: usize) -> Vec<usize> {
-    let count = SAMPLE_TARGETS.min(n);
-    (0..count).map(|k| (k * n) / count).collect()
-}
-
 /// `‖U_tree − U_exact‖ / ‖U_exact‖` over the sampled targets for loads `v`
 /// (the tree evaluated at those targets alone, [`TreeMobility::apply_at`]).
-pub fn sampled_error(p: &Particles, blocks: Blocks, tree: &TreeMobility, v: &[f64]) -> f64 {
-    let targets = sample(p.len());
+pub fn sampled_error(blocks: Blocks, tree: &TreeMobility, v: &[f64]) -> f64 {
+    let targets = tree.sample_targets(SAMPLE_LEAVES, SAMPLE_TARGETS);
     relative_error(
         blocks,
         &tree.apply_at(v, &targets),

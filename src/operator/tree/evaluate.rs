@@ -207,6 +207,26 @@ impl TreeMobility {
             .collect()
     }
 
+    /// About `count` targets (original indices) in `leaves` leaves spread
+    /// evenly over the tree's leaves, the same on every run: the accuracy
+    /// control's sample, whose tree sums ([`Self::apply_at`]) then cost the
+    /// local expansions and near sums of those leaves alone.
+    pub fn sample_targets(&self, leaves: usize, count: usize) -> Vec<usize> {
+        let all = &self.structure.leaves;
+        let chosen = leaves.clamp(1, all.len());
+        let per_leaf = count.div_ceil(chosen);
+        (0..chosen)
+            .flat_map(|k| {
+                let node = &self.nodes[all[k * all.len() / chosen]];
+                let take = per_leaf.min(node.end - node.start);
+                (node.start..node.end)
+                    .step_by((node.end - node.start) / take)
+                    .take(take)
+            })
+            .map(|i| self.structure.order[i])
+            .collect()
+    }
+
     /// The exact velocity and angular velocity of the spheres `targets`
     /// (original indices): every pair summed by the direct sum's vector
     /// loop over all the leaves' sources, overlaps by their exact forms.
