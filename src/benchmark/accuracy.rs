@@ -3,7 +3,7 @@
 //! up, and GMRES over its tolerance against dense LU.
 
 use super::{HeapProbe, cloud, relative_error, rigid_motion_problem, timed};
-use sediment::operator::far_field::tree_for_accuracy;
+use sediment::operator::far_field::{random_load, tree_for_accuracy};
 use sediment::operator::{
     Blocks, DirectMobility, StageSeconds, TreeCounts, TreeMobility, TreeParams,
 };
@@ -125,20 +125,6 @@ pub fn tree_scaling(n: usize, accuracy: f64, direct: bool) -> TreeScale {
     }
 }
 
-/// Pseudo-random forces (and torques) in `[−½, ½)`: a Krylov vector's kind
-/// of load.
-pub fn random_loads(dim: usize) -> Vec<f64> {
-    let mut state = 7u64;
-    (0..dim)
-        .map(|_| {
-            state = state
-                .wrapping_mul(6_364_136_223_846_793_005)
-                .wrapping_add(1_442_695_040_888_963_407);
-            (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-        })
-        .collect()
-}
-
 /// The tree as the accuracy control builds it for one asked accuracy.
 #[derive(Clone, Debug)]
 pub struct AccuracyPoint {
@@ -169,7 +155,9 @@ pub fn far_field_at_accuracies(
     let p = cloud(n, TREE_FRACTION, 1).particles;
     let mut settling = settling_loads(n);
     settling.resize(blocks.dim(n), 0.0);
-    let random = random_loads(blocks.dim(n));
+    // Another seed than the control's own check, so that the error is
+    // measured on a load the control did not see.
+    let random = random_load(blocks.dim(n), 7);
     let direct = DirectMobility::new(&p, blocks);
     let (exact_settling, direct_seconds) = product(&direct, &settling);
     let (exact_random, _) = product(&direct, &random);

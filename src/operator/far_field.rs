@@ -103,6 +103,9 @@ struct AngleLaw {
     error_per_order: f64,
 }
 
+/// The seed of the accuracy control's pseudo-random load.
+const CHECK_SEED: u64 = 0x9e37_79b9_7f4a_7c15;
+
 /// A retry raises the order by this much.
 const ORDER_STEP: u8 = 2;
 
@@ -298,7 +301,7 @@ pub fn tree_for_accuracy(
 ) -> (TreeMobility, FarFieldReport) {
     let params = tree_params_for(accuracy);
     let mut tree = TreeMobility::new(p, blocks, params);
-    let random = random_load(blocks.dim(p.len()));
+    let random = random_load(blocks.dim(p.len()), CHECK_SEED);
     let targets = tree.sample_targets(SAMPLE_LEAVES, SAMPLE_TARGETS);
     let exact: Vec<Vec<[f64; 6]>> = checks
         .iter()
@@ -329,11 +332,11 @@ pub fn tree_for_accuracy(
     }
 }
 
-/// Pseudo-random forces and torques in `[−½, ½)`, the same on every run:
-/// the check of loads that are not weights (every Krylov vector of a
-/// resistance solve is one).
-fn random_load(dim: usize) -> Vec<f64> {
-    let mut state = 0x9e37_79b9_7f4a_7c15_u64;
+/// Pseudo-random forces and torques in `[−½, ½)`, the same for the same
+/// `seed` on every run: the check of loads that are not weights (every
+/// Krylov vector of a resistance solve is one).
+pub fn random_load(dim: usize, seed: u64) -> Vec<f64> {
+    let mut state = seed;
     (0..dim)
         .map(|_| {
             state = state
