@@ -37,9 +37,11 @@ pub fn tree_from(accuracy: f64) -> usize {
         .map_or(TREE_FROM[TREE_FROM.len() - 1].1, |&(_, n)| n)
 }
 
-/// Targets whose exact velocities check the tree's error: with 256 the
-/// sampled relative error is within about ±15% of the error over every
-/// sphere (the squared errors of the targets average over 256 draws).
+/// Targets whose exact velocities check the tree's error, [`SAMPLE_LEAVES`]
+/// leaves of eight; [`SAMPLE_MARGIN`] covers the spread of their estimate:
+/// with it the error over every sphere stays below the asked accuracy in
+/// every case of tests/tree.rs (four kinds of cloud, settling and random
+/// loads, with and without rotation, 1e-3 to 1e-9).
 const SAMPLE_TARGETS: usize = 256;
 
 /// The sampled targets lie in this many leaves, spread over the tree:
@@ -56,7 +58,8 @@ const SAMPLE_MARGIN: f64 = 0.7;
 /// The opening angle and the error law of its expansions, by asked
 /// accuracy: from the widest angle that reaches it at a moderate order
 /// down. Measured on 10⁵ spheres at volume fraction 5%, radii 0.5–2,
-/// random loads (docs/PERFORMANCE.md, "Far field"): the relative error of
+/// random loads (docs/PERFORMANCE.md, "Speed against error: the far-field
+/// tree"): the relative error of
 /// order `p` is about `a · b^p`, and at equal error the wider angle with
 /// the higher order is the faster down to the accuracy in the first
 /// column.
