@@ -17,9 +17,11 @@ use serde::Serialize;
 /// volume fraction 5% with pseudo-random loads, translation (3N; with
 /// rotation the tree wins at about two thirds of these sizes): the
 /// crossing lies near 7·10³ at 1e-2, 1.5·10⁴ at 1e-3, 2.8·10⁴ at 1e-4 and
-/// 10⁵ at 1e-6 (docs/PERFORMANCE.md, "The far field at an asked
-/// accuracy"). Below 1e-6 the sizes are extrapolated from the tree's cost
-/// growing as p⁶.
+/// 10⁵ at 1e-6 (AMD EPYC, 2 threads, 2026-12-17, by a scan over
+/// N = 5·10³ … 10⁵ that is not committed; docs/PERFORMANCE.md's tree
+/// scaling table at 1e-3, same machine, agrees: speed-up 1.3 at 10⁴).
+/// Below 1e-6 the sizes are extrapolated from the tree's cost growing as
+/// p⁶.
 const TREE_FROM: [(f64, usize); 6] = [
     (1e-2, 8_000),
     (1e-3, 15_000),
@@ -58,10 +60,11 @@ const SAMPLE_MARGIN: f64 = 0.7;
 /// The opening angle and the error law of its expansions, by asked
 /// accuracy: from the widest angle that reaches it at a moderate order
 /// down. Measured on 10⁵ spheres at volume fraction 5%, radii 0.5–2,
-/// random loads (docs/PERFORMANCE.md, "Speed against error: the far-field
-/// tree"): the relative error of
-/// order `p` is about `a · b^p`, and at equal error the wider angle with
-/// the higher order is the faster down to the accuracy in the first
+/// random loads, θ = 0.3 … 0.8 and p = 3 … 16 (AMD EPYC, 2 threads,
+/// 2026-12-17, by a scan that is not committed; docs/PERFORMANCE.md's
+/// tables at asked accuracies show the laws' outcome): the relative error
+/// of order `p` is about `a · b^p`, and at equal error the wider angle
+/// with the higher order is the faster down to the accuracy in the first
 /// column.
 const ANGLES: [AngleLaw; 5] = [
     AngleLaw {
