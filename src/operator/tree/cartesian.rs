@@ -28,8 +28,28 @@
 //!
 //! Multi-indices are stored in graded order (all of degree 0, then 1, …),
 //! so the indices of degree at most `q` are a prefix of length
-//! [`count`]`(q)`: the M2L sum over `|m| ≤ p − |n|` runs over a contiguous
-//! run of multipole coefficients.
+//! [`count`]`(q)`.
+//!
+//! The conversion uses that every `D_k` is harmonic,
+//! `D_{k+2e₁} + D_{k+2e₂} + D_{k+2e₃} = 0`, so that only the `(q + 1)²`
+//! indices with `m₃ ≤ 1` carry information (the independent components of a traceless tensor;
+//! cf. Applequist, J. Phys. A 22 (1989), and Shanker & Huang, J. Comput.
+//! Phys. 226 (2007)):
+//!
+//! ```text
+//! reduced multipole:  for m₃ ≥ 2, highest m₃ first:
+//!                     M_{m−2e₃+2e₁} −= M_m,  M_{m−2e₃+2e₂} −= M_m,  M_m ← 0
+//! M2L:                L_n = Σ_{|m| ≤ p−|n|, m₃ ≤ 1} M_m D_{n+m}(R)   for n₃ ≤ 1
+//! completed local:    L_n = −L_{n−2e₃+2e₁} − L_{n−2e₃+2e₂}           for n₃ ≥ 2
+//! ```
+//!
+//! Each step is exact (it leaves `Σ_m M_m D_{n+m}` unchanged term by term
+//! of one degree, and the truncated local expansion is itself a harmonic
+//! polynomial), and the conversion costs `Σ_d (2d + 1)(p − d + 1)²` terms
+//! instead of `C(p + 6, 6)`: 876 instead of 1716 at p = 7, 5551 instead of
+//! 18564 at p = 12. The reduced indices are stored in graded order too, so
+//! those of degree at most `q` are a prefix of length [`reduced_count`]`(q)`
+//! and the M2L sum over `|m| ≤ p − |n|` runs over a contiguous run.
 
 use crate::simd::{Vector, WIDTH};
 
@@ -39,6 +59,12 @@ pub(super) type Lanes = [f64; WIDTH];
 /// Number of multi-indices of total degree at most `q`: `C(q + 3, 3)`.
 pub(super) const fn count(q: usize) -> usize {
     (q + 1) * (q + 2) * (q + 3) / 6
+}
+
+/// Number of multi-indices of total degree at most `q` with `m₃ ≤ 1`:
+/// `(q + 1)²`.
+pub(super) const fn reduced_count(q: usize) -> usize {
+    (q + 1) * (q + 1)
 }
 
 /// The index tables of one expansion order, built once per tree.
@@ -53,10 +79,22 @@ pub(super) struct Plan {
     /// `recurrence_runs[k]` of `recurrence`.
     recurrence: Vec<(u32, f64, u8)>,
     recurrence_runs: Vec<(u32, u32)>,
-    /// The M2L sums in blocks of four local coefficients `n` of one degree
-    /// `d`, which share the multipole terms `m = 0 .. count(p − d)`: each
-    /// block's run of `m2l_sum` holds, for every `m`, the indices of the
-    /// four `n + m` (padding repeats the block's first `n`).
+    /// The derivatives the conversion reads, `k₃ ≤ 2`, in graded order (so
+    /// each one's recurrence reads only earlier ones).
+    conversion_derivatives: Vec<u32>,
+    /// The full index of every reduced index (`m₃ ≤ 1`), in graded order.
+    reduced: Vec<u32>,
+    /// `(m, m − 2e₃ + 2e₁, m − 2e₃ + 2e₂)` for every `m` with `m₃ ≥ 2`,
+    /// highest `m₃` first: the steps that reduce a multipole.
+    reduction: Vec<(u32, u32, u32)>,
+    /// `(n, n − 2e₃ + 2e₁, n − 2e₃ + 2e₂)` for every `n` with `n₃ ≥ 2`,
+    /// lowest `n₃` first: the steps that complete a local expansion.
+    completion: Vec<(u32, u32, u32)>,
+    /// The M2L sums in blocks of four reduced local coefficients `n` of one
+    /// degree `d`, which share the reduced multipole terms `m = 0 ..
+    /// reduced_count(p − d)`: each block's run of `m2l_sum` holds, for every
+    /// `m`, the full indices of the four `n + m` (padding repeats the
+    /// block's first `n`).
     m2l_blocks: Vec<M2lBlock>,
     m2l_sum: Vec<[u32; M2L_BLOCK]>,
     /// Every pair `k ≤ m`: `(m, k, m − k)`, for M2M and L2L.
@@ -130,26 +168,51 @@ impl Plan {
             }
             recurrence_runs.push((start, recurrence.len() as u32));
         }
+        let reduced_indices: Vec<[usize; 3]> =
+            indices.iter().copied().filter(|m| m[2] <= 1).collect();
+        debug_assert!((0..=p).all(|q| {
+            reduced_indices
+                .iter()
+                .filter(|m| m[0] + m[1] + m[2] <= q)
+                .count()
+                == reduced_count(q)
+        }));
+        let reduced = reduced_indices.iter().map(|&m| index(m)).collect();
+        let traced = |m: &[usize; 3]| {
+            let mut a = minus(*m, 2, 2);
+            let mut b = a;
+            a[0] += 2;
+            b[1] += 2;
+            (index(*m), index(a), index(b))
+        };
+        let mut by_third: Vec<[usize; 3]> = indices.iter().copied().filter(|m| m[2] >= 2).collect();
+        by_third.sort_by_key(|m| m[2]);
+        let completion = by_third.iter().map(traced).collect();
+        let reduction = by_third.iter().rev().map(traced).collect();
+        let conversion_derivatives = indices
+            .iter()
+            .filter(|m| m[2] <= 2)
+            .map(|&m| index(m))
+            .collect();
         let mut m2l_blocks = Vec::new();
         let mut m2l_sum = Vec::new();
         for d in 0..=p {
-            let first = if d == 0 { 0 } else { count(d - 1) };
-            let of_degree: Vec<usize> = (first..count(d)).collect();
+            let of_degree: Vec<[usize; 3]> = reduced_indices
+                .iter()
+                .copied()
+                .filter(|m| m[0] + m[1] + m[2] == d)
+                .collect();
             for group in of_degree.chunks(M2L_BLOCK) {
-                let mut n = [group[0] as u32; M2L_BLOCK];
-                for (slot, &k) in n.iter_mut().zip(group) {
-                    *slot = k as u32;
-                }
-                let terms = count(p - d);
+                let n = std::array::from_fn(|q| group.get(q).copied().unwrap_or(group[0]));
+                let terms = reduced_count(p - d);
                 let start = m2l_sum.len();
-                for m in &indices[..terms] {
-                    m2l_sum.push(n.map(|k| {
-                        let k = indices[k as usize];
-                        index([k[0] + m[0], k[1] + m[1], k[2] + m[2]])
-                    }));
+                for m in &reduced_indices[..terms] {
+                    m2l_sum.push(
+                        n.map(|k: [usize; 3]| index([k[0] + m[0], k[1] + m[1], k[2] + m[2]])),
+                    );
                 }
                 m2l_blocks.push(M2lBlock {
-                    n,
+                    n: n.map(index),
                     used: group.len(),
                     start,
                     terms,
@@ -192,6 +255,10 @@ impl Plan {
             monomial_step,
             recurrence,
             recurrence_runs,
+            conversion_derivatives,
+            reduced,
+            reduction,
+            completion,
             m2l_blocks,
             m2l_sum,
             shifts,
@@ -210,6 +277,37 @@ impl Plan {
         count(self.order)
     }
 
+    /// Coefficients per reduced multipole.
+    pub(super) fn reduced_len(&self) -> usize {
+        reduced_count(self.order)
+    }
+
+    /// The reduced form of the multipole `full` (of [`Self::len`]
+    /// coefficients, which it overwrites) into `out` (of
+    /// [`Self::reduced_len`]): the same potential far away, from the
+    /// indices with `m₃ ≤ 1` alone.
+    pub(super) fn reduce(&self, full: &mut [Lanes], out: &mut [Lanes]) {
+        for &(m, a, b) in &self.reduction {
+            let moved = full[m as usize];
+            for c in 0..WIDTH {
+                full[a as usize][c] -= moved[c];
+                full[b as usize][c] -= moved[c];
+            }
+        }
+        for (o, &m) in out.iter_mut().zip(&self.reduced) {
+            *o = full[m as usize];
+        }
+    }
+
+    /// Fills in the coefficients with `n₃ ≥ 2` of a local expansion from
+    /// those with `n₃ ≤ 1`, which alone the conversion adds to.
+    pub(super) fn complete(&self, local: &mut [Lanes]) {
+        for &(n, a, b) in &self.completion {
+            let (la, lb) = (local[a as usize], local[b as usize]);
+            local[n as usize] = std::array::from_fn(|c| -la[c] - lb[c]);
+        }
+    }
+
     /// `hᵐ/m!` for every `m`, into `out` (length [`Self::len`]).
     #[inline(always)]
     pub(super) fn monomials(&self, h: [f64; 3], out: &mut [f64]) {
@@ -222,13 +320,23 @@ impl Plan {
 
     /// `D_k(R) = ∂ᵏ(1/|R|)` for every `k`, into `out` (length
     /// [`Self::len`]).
+    #[cfg(test)]
+    fn derivatives(&self, r: [f64; 3], out: &mut [f64]) {
+        let all: Vec<u32> = (0..self.len() as u32).collect();
+        self.derivatives_at(r, &all, out);
+    }
+
+    /// `D_k(R) = ∂ᵏ(1/|R|)` for the indices `which` (graded order, closed
+    /// under the recurrence, starting with 0), into `out` (length
+    /// [`Self::len`]; the others are left alone).
     #[inline(always)]
-    pub(super) fn derivatives(&self, r: [f64; 3], out: &mut [f64]) {
+    fn derivatives_at(&self, r: [f64; 3], which: &[u32], out: &mut [f64]) {
         let r2 = r[0] * r[0] + r[1] * r[1] + r[2] * r[2];
         let inv_r2 = 1.0 / r2;
         let rr = [r[0], r[1], r[2], 1.0];
         out[0] = inv_r2.sqrt();
-        for k in 1..out.len() {
+        for &k in &which[1..] {
+            let k = k as usize;
             let (s, e) = self.recurrence_runs[k];
             let mut sum = 0.0;
             for &(prev, c, axis) in &self.recurrence[s as usize..e as usize] {
@@ -282,9 +390,10 @@ impl Plan {
         }
     }
 
-    /// Adds the local expansion about `c_t` of the multipole `m` about
-    /// `c_s`, `r = c_t − c_s`, to `local`. `scratch` holds [`Self::len`]
-    /// values.
+    /// Adds the local expansion about `c_t` of the reduced multipole `m`
+    /// ([`Self::reduce`]) about `c_s`, `r = c_t − c_s`, to the coefficients
+    /// with `n₃ ≤ 1` of `local` ([`Self::complete`] fills in the others).
+    /// `scratch` holds [`Self::len`] values.
     #[inline(always)]
     pub(super) fn m2l<V: Vector>(
         &self,
@@ -293,7 +402,7 @@ impl Plan {
         scratch: &mut [f64],
         local: &mut [Lanes],
     ) {
-        self.derivatives(r, scratch);
+        self.derivatives_at(r, &self.conversion_derivatives, scratch);
         // Four local coefficients at a time, each multipole term loaded once
         // for the four; four independent sums, so that the FMAs do not wait
         // on each other.
@@ -457,6 +566,19 @@ mod tests {
         m
     }
 
+    /// The local expansion about `c_s + r` of the multipole `m` about
+    /// `c_s`: reduced, converted and completed, as the tree does it.
+    fn converted(plan: &Plan, r: [f64; 3], m: &[Lanes]) -> Vec<Lanes> {
+        let mut full = m.to_vec();
+        let mut reduced = vec![[0.0; WIDTH]; plan.reduced_len()];
+        plan.reduce(&mut full, &mut reduced);
+        let mut local = vec![[0.0; WIDTH]; plan.len()];
+        let mut scratch = vec![0.0; plan.len()];
+        plan.m2l::<Portable>(r, &reduced, &mut scratch, &mut local);
+        plan.complete(&mut local);
+        local
+    }
+
     /// The multipole's potential at `x` directly: `Σ_m M_m D_m(x − c)`.
     fn multipole_value(plan: &Plan, m: &[Lanes], centre: [f64; 3], x: [f64; 3]) -> Lanes {
         let mut d = vec![0.0; plan.len()];
@@ -532,10 +654,9 @@ mod tests {
         let plan = Plan::new(ORDER);
         let (cs, ct) = ([0.0, 0.0, 0.0], [4.0, 3.0, -2.0]);
         let src = sources(cs, 1.0);
-        let mut local = vec![[0.0; WIDTH]; plan.len()];
         let mut scratch = vec![0.0; plan.len()];
         let r = [0, 1, 2].map(|k| ct[k] - cs[k]);
-        plan.m2l::<Portable>(r, &multipole(&plan, &src, cs), &mut scratch, &mut local);
+        let local = converted(&plan, r, &multipole(&plan, &src, cs));
         let z = [0.4, -0.3, 0.5];
         let x = [0, 1, 2].map(|k| ct[k] + z[k]);
         let e = plan.l2p::<Portable>(z, &local, &mut scratch);
@@ -557,9 +678,8 @@ mod tests {
         let (cs, ct) = ([0.0, 0.0, 0.0], [5.0, -4.0, 3.0]);
         let src = sources(cs, 1.0);
         let mut scratch = vec![0.0; plan.len()];
-        let mut parent = vec![[0.0; WIDTH]; plan.len()];
         let r = [0, 1, 2].map(|k| ct[k] - cs[k]);
-        plan.m2l::<Portable>(r, &multipole(&plan, &src, cs), &mut scratch, &mut parent);
+        let parent = converted(&plan, r, &multipole(&plan, &src, cs));
         let h = [0.5, 0.4, -0.3];
         let mut child = vec![[0.0; WIDTH]; plan.len()];
         plan.l2l::<Portable>(h, &parent, &mut scratch, &mut child);
@@ -585,8 +705,7 @@ mod tests {
             .map(|&p| {
                 let plan = Plan::new(p);
                 let mut scratch = vec![0.0; plan.len()];
-                let mut local = vec![[0.0; WIDTH]; plan.len()];
-                plan.m2l::<Portable>(ct, &multipole(&plan, &src, cs), &mut scratch, &mut local);
+                let local = converted(&plan, ct, &multipole(&plan, &src, cs));
                 relative(
                     &plan.l2p::<Portable>(z, &local, &mut scratch).value.store(),
                     &v,
@@ -595,6 +714,44 @@ mod tests {
             .collect();
         for w in errors.windows(2) {
             assert!(w[1] < w[0] / 3.0, "errors {errors:?}");
+        }
+    }
+
+    /// The reduced conversion gives the full sum `L_n = Σ_{|m| ≤ p−|n|}
+    /// M_m D_{n+m}` for every `n`, to rounding: reducing and completing are
+    /// exact identities of harmonic derivatives, not approximations.
+    #[test]
+    fn the_reduced_conversion_equals_the_full_sum() {
+        for p in [0, 1, 2, 5, 9] {
+            let plan = Plan::new(p);
+            let src = sources([0.1, -0.2, 0.05], 1.0);
+            let m = multipole(&plan, &src, [0.0; 3]);
+            let r = [2.5, -1.5, 3.0];
+            let mut d = vec![0.0; plan.len()];
+            plan.derivatives(r, &mut d);
+            let mut indices = vec![[0; 3]; plan.len()];
+            for a in 0..=p {
+                for b in 0..=p - a {
+                    for c in 0..=p - a - b {
+                        indices[index_of([a, b, c])] = [a, b, c];
+                    }
+                }
+            }
+            let mut full = vec![[0.0; WIDTH]; plan.len()];
+            for (ln, n) in full.iter_mut().zip(&indices) {
+                for (mk, k) in m.iter().zip(&indices) {
+                    let degree = n.iter().sum::<usize>() + k.iter().sum::<usize>();
+                    if degree <= p {
+                        let dk = d[index_of([n[0] + k[0], n[1] + k[1], n[2] + k[2]])];
+                        for c in 0..WIDTH {
+                            ln[c] += mk[c] * dk;
+                        }
+                    }
+                }
+            }
+            let flat = |l: &[Lanes]| l.iter().flatten().copied().collect::<Vec<_>>();
+            let error = relative(&flat(&converted(&plan, r, &m)), &flat(&full));
+            assert!(error < 1e-13, "order {p}: {error:e}");
         }
     }
 }

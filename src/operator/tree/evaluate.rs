@@ -123,9 +123,10 @@ impl TreeMobility {
         Prepared { f, t, loads }
     }
 
-    /// Every cell's multipole of the loads, [`super::cartesian::count`]`(p)`
-    /// coefficients per cell: the leaves from their spheres, then the inner
-    /// cells from their children, deepest level first.
+    /// Every cell's reduced multipole of the loads,
+    /// [`super::cartesian::reduced_count`]`(p)` coefficients per cell: the
+    /// leaves from their spheres, then the inner cells from their children,
+    /// deepest level first, then each reduced for the conversions.
     fn multipoles(&self, load: &Prepared) -> Vec<Lanes> {
         let len = self.plan.len();
         let mut m = vec![[0.0; WIDTH]; self.nodes.len() * len];
@@ -141,12 +142,18 @@ impl TreeMobility {
                 .filter(|(k, _)| self.nodes[s + k].children > 0)
                 .for_each(|(k, out)| parent_multipole(self, s + k, children, e, out));
         }
-        m
+        let reduced_len = self.plan.reduced_len();
+        let mut reduced = vec![[0.0; WIDTH]; self.nodes.len() * reduced_len];
+        reduced
+            .par_chunks_mut(reduced_len)
+            .zip(m.par_chunks_mut(len))
+            .for_each(|(out, full)| self.plan.reduce(full, out));
+        reduced
     }
 
     /// Every cell's local expansion (those of `needed` alone, if given),
     /// parents before children: the parent's translated here plus the far
-    /// cells' multipoles converted.
+    /// cells' reduced multipoles converted.
     fn locals(&self, multipoles: &[Lanes], needed: Option<&[bool]>) -> Vec<Lanes> {
         let len = self.plan.len();
         let mut l = vec![[0.0; WIDTH]; self.nodes.len() * len];
@@ -329,7 +336,8 @@ fn parent_multipole_with<V: Vector>(
 
 dispatched! {
     /// The local expansion of cell `k`: its parent's (in `parents`)
-    /// translated (L2L) plus its far cells' multipoles converted (M2L).
+    /// translated (L2L) plus its far cells' reduced multipoles converted
+    /// (M2L), then completed.
     fn local => local_with(tree: &TreeMobility, k: usize, parents: &[Lanes], multipoles: &[Lanes], out: &mut [Lanes]) -> ()
 }
 
@@ -346,21 +354,25 @@ fn local_with<V: Vector>(
     let len = plan.len();
     let node = &tree.nodes[k];
     let mut scratch = vec![0.0; len];
-    let mut moved = vec![[0.0; WIDTH]; len];
     let parent = s.parent[k] as usize;
     if k > 0 && s.has_local[parent] {
         let h = sub(node.centre, tree.nodes[parent].centre);
-        moved.copy_from_slice(&parents[parent * len..(parent + 1) * len]);
-        shift_psi(&mut moved, [-h[0], -h[1], -h[2]]);
-        plan.l2l::<V>(h, &moved, &mut scratch, out);
+        let mut parent_local = parents[parent * len..(parent + 1) * len].to_vec();
+        shift_psi(&mut parent_local, [-h[0], -h[1], -h[2]]);
+        plan.l2l::<V>(h, &parent_local, &mut scratch, out);
     }
     let (fs, fe) = s.lists.far_ranges[k];
+    let reduced_len = plan.reduced_len();
+    let mut moved = vec![[0.0; WIDTH]; reduced_len];
     for &far in &s.lists.far[fs as usize..fe as usize] {
         let far = far as usize;
         let r = sub(node.centre, tree.nodes[far].centre);
-        moved.copy_from_slice(&multipoles[far * len..(far + 1) * len]);
+        moved.copy_from_slice(&multipoles[far * reduced_len..(far + 1) * reduced_len]);
         shift_psi(&mut moved, [-r[0], -r[1], -r[2]]);
         plan.m2l::<V>(r, &moved, &mut scratch, out);
+    }
+    if fe > fs {
+        plan.complete(out);
     }
 }
 
