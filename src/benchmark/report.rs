@@ -528,7 +528,7 @@ fn asked_accuracy_section(r: &mut Report, sets: &Sets) -> Vec<AccuracyPoint> {
          on 256 targets. The control's time includes building the tree. Work per \
          target: multipole-to-local conversions and near pairs; rates: the near \
          pairs per second of the leaf stage, and the far stage's arithmetic \
-         (conversions × executed terms × 8 lanes × 2 flops) per second of the M2L \
+         (conversions × executed multiply-adds × 2 flops) per second of the M2L \
          and L2L stage.",
         super::accuracy::TREE_FRACTION * 100.0,
         secs(direct)
@@ -537,7 +537,7 @@ fn asked_accuracy_section(r: &mut Report, sets: &Sets) -> Vec<AccuracyPoint> {
         .iter()
         .map(|p| {
             let c = &p.counts;
-            let far_flops = (c.conversions * c.conversion_terms * 16) as f64;
+            let far_flops = (c.conversions * c.conversion_multiply_adds * 2) as f64;
             vec![
                 sci(p.accuracy),
                 format!("{:.1}", p.theta),

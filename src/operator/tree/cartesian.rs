@@ -51,7 +51,7 @@
 //! those of degree at most `q` are a prefix of length [`reduced_count`]`(q)`
 //! and the M2L sum over `|m| ≤ p − |n|` runs over a contiguous run.
 
-use crate::simd::{Vector, WIDTH};
+use crate::simd::{Real, Vector, WIDTH};
 
 /// One coefficient of every channel.
 pub(super) type Lanes = [f64; WIDTH];
@@ -90,11 +90,11 @@ pub(super) struct Plan {
     /// `(n, n − 2e₃ + 2e₁, n − 2e₃ + 2e₂)` for every `n` with `n₃ ≥ 2`,
     /// lowest `n₃` first: the steps that complete a local expansion.
     completion: Vec<(u32, u32, u32)>,
-    /// The M2L sums in blocks of four reduced local coefficients `n` of one
-    /// degree `d`, which share the reduced multipole terms `m = 0 ..
-    /// reduced_count(p − d)`: each block's run of `m2l_sum` holds, for every
-    /// `m`, the full indices of the four `n + m` (padding repeats the
-    /// block's first `n`).
+    /// The M2L sums in blocks of [`M2L_BLOCK`] reduced local coefficients
+    /// `n` of one degree `d`, which share the reduced multipole terms `m = 0
+    /// .. reduced_count(p − d)`: each block's run of `m2l_sum` holds, for
+    /// every `m`, the full indices of the block's `n + m` (padding repeats
+    /// the block's first `n`).
     m2l_blocks: Vec<M2lBlock>,
     m2l_sum: Vec<[u32; M2L_BLOCK]>,
     /// Every pair `k ≤ m`: `(m, k, m − k)`, for M2M and L2L.
@@ -113,13 +113,29 @@ pub(super) const fn index_of(m: [usize; 3]) -> usize {
     below + (d - m[0]) * (d - m[0] + 1) / 2 + (d - m[0] - m[1])
 }
 
-/// Local coefficients per M2L block.
-const M2L_BLOCK: usize = 4;
+/// One source of a multipole: its offset from the cell's centre, its
+/// charge in every channel and a dipole (of one channel, [`Plan::p2m`]).
+#[derive(Clone, Copy, Debug)]
+pub(super) struct PointSource {
+    pub(super) delta: [f64; 3],
+    pub(super) charges: Lanes,
+    pub(super) dipole: [f64; 3],
+}
 
-/// Four local coefficients of one degree and where their sums are listed.
+/// Sources per step of [`Plan::p2m`].
+pub(super) const P2M_CHUNK: usize = 4;
+
+/// Local coefficients per M2L block.
+const M2L_BLOCK: usize = 2;
+
+/// Channels per pass of the M2L sums.
+const CHANNEL_GROUP: usize = 4;
+
+/// [`M2L_BLOCK`] local coefficients of one degree (their reduced indices)
+/// and where their sums are listed.
 #[derive(Debug)]
 struct M2lBlock {
-    n: [u32; M2L_BLOCK],
+    slots: [u32; M2L_BLOCK],
     used: usize,
     start: usize,
     terms: usize,
@@ -197,22 +213,20 @@ impl Plan {
         let mut m2l_blocks = Vec::new();
         let mut m2l_sum = Vec::new();
         for d in 0..=p {
-            let of_degree: Vec<[usize; 3]> = reduced_indices
-                .iter()
-                .copied()
-                .filter(|m| m[0] + m[1] + m[2] == d)
-                .collect();
+            let first = if d == 0 { 0 } else { reduced_count(d - 1) };
+            let of_degree: Vec<usize> = (first..reduced_count(d)).collect();
             for group in of_degree.chunks(M2L_BLOCK) {
-                let n = std::array::from_fn(|q| group.get(q).copied().unwrap_or(group[0]));
+                let slots = std::array::from_fn(|q| *group.get(q).unwrap_or(&group[0]));
                 let terms = reduced_count(p - d);
                 let start = m2l_sum.len();
                 for m in &reduced_indices[..terms] {
-                    m2l_sum.push(
-                        n.map(|k: [usize; 3]| index([k[0] + m[0], k[1] + m[1], k[2] + m[2]])),
-                    );
+                    m2l_sum.push(slots.map(|slot: usize| {
+                        let n = reduced_indices[slot];
+                        index([n[0] + m[0], n[1] + m[1], n[2] + m[2]])
+                    }));
                 }
                 m2l_blocks.push(M2lBlock {
-                    n: n.map(index),
+                    slots: slots.map(|slot| slot as u32),
                     used: group.len(),
                     start,
                     terms,
@@ -267,9 +281,15 @@ impl Plan {
         }
     }
 
-    /// Multiply-adds of eight lanes in one M2L.
-    pub(super) fn conversion_terms(&self) -> usize {
-        self.m2l_blocks.iter().map(|b| b.terms * M2L_BLOCK).sum()
+    /// Multiply-adds of one M2L of `channels` potentials as executed: the
+    /// reduced pairs `(n, m)` with `|n| + |m| ≤ p`, the `n` padded to
+    /// blocks of [`M2L_BLOCK`].
+    pub(super) fn conversion_multiply_adds(&self, channels: usize) -> usize {
+        self.m2l_blocks
+            .iter()
+            .map(|b| b.terms * M2L_BLOCK)
+            .sum::<usize>()
+            * channels
     }
 
     /// Coefficients per expansion.
@@ -328,45 +348,66 @@ impl Plan {
 
     /// `D_k(R) = ∂ᵏ(1/|R|)` for the indices `which` (graded order, closed
     /// under the recurrence, starting with 0), into `out` (length
-    /// [`Self::len`]; the others are left alone).
+    /// [`Self::len`]; the others are left alone), lane by lane.
     #[inline(always)]
-    fn derivatives_at(&self, r: [f64; 3], which: &[u32], out: &mut [f64]) {
+    fn derivatives_at<V: Real>(&self, r: [V; 3], which: &[u32], out: &mut [V]) {
         let r2 = r[0] * r[0] + r[1] * r[1] + r[2] * r[2];
-        let inv_r2 = 1.0 / r2;
-        let rr = [r[0], r[1], r[2], 1.0];
-        out[0] = inv_r2.sqrt();
+        let inv_r = r2.inv_sqrt();
+        let inv_r2 = inv_r * inv_r;
+        let rr = [r[0], r[1], r[2], V::splat(1.0)];
+        out[0] = inv_r;
         for &k in &which[1..] {
             let k = k as usize;
             let (s, e) = self.recurrence_runs[k];
-            let mut sum = 0.0;
+            let mut sum = V::splat(0.0);
             for &(prev, c, axis) in &self.recurrence[s as usize..e as usize] {
-                sum += c * rr[axis as usize] * out[prev as usize];
+                sum = (V::splat(c) * rr[axis as usize]).mul_add(out[prev as usize], sum);
             }
             out[k] = sum * inv_r2;
         }
     }
 
-    /// Adds the multipole about the cell centre of a source at `delta` from
-    /// it, with `charges` and, per axis, `dipoles` in every channel, to `m`.
-    /// `scratch` holds [`Self::len`] values.
+    /// Adds the multipoles about the cell centre of `sources` to `m`: each
+    /// source's charges in every channel, its dipole in the channel
+    /// `dipole_lane` alone. `scratch` holds [`P2M_CHUNK`] × [`Self::len`]
+    /// values. The sources are taken [`P2M_CHUNK`] at a time, so that each
+    /// coefficient is loaded and stored once per chunk.
     #[inline(always)]
     pub(super) fn p2m<V: Vector>(
         &self,
-        delta: [f64; 3],
-        charges: V,
-        dipoles: Option<[V; 3]>,
+        sources: &[PointSource],
+        dipole_lane: usize,
         scratch: &mut [f64],
         m: &mut [Lanes],
     ) {
-        self.monomials([-delta[0], -delta[1], -delta[2]], scratch);
-        for (mk, &w) in m.iter_mut().zip(scratch.iter()) {
-            *mk = V::splat(w).mul_add(charges, V::load(mk)).store();
-        }
-        if let Some(d) = dipoles {
+        let len = self.len();
+        for chunk in sources.chunks(P2M_CHUNK) {
+            let mut charges = [V::splat(0.0); P2M_CHUNK];
+            let mut dipoles = [[0.0; 3]; P2M_CHUNK];
+            for (j, w) in scratch.chunks_exact_mut(len).take(P2M_CHUNK).enumerate() {
+                match chunk.get(j) {
+                    Some(s) => {
+                        self.monomials([-s.delta[0], -s.delta[1], -s.delta[2]], w);
+                        charges[j] = V::load(&s.charges);
+                        dipoles[j] = s.dipole;
+                    }
+                    None => w.fill(0.0),
+                }
+            }
+            for (k, mk) in m.iter_mut().enumerate() {
+                let mut acc = V::load(mk);
+                for (j, q) in charges.iter().enumerate() {
+                    acc = V::splat(scratch[j * len + k]).mul_add(*q, acc);
+                }
+                *mk = acc.store();
+            }
             for (a, plus) in self.plus_one.iter().enumerate() {
-                for (&k, &w) in plus.iter().zip(scratch.iter()) {
-                    let mk = &mut m[k as usize];
-                    *mk = V::splat(w).mul_add(d[a], V::load(mk)).store();
+                for (k, &target) in plus.iter().enumerate() {
+                    let mut sum = 0.0;
+                    for (j, d) in dipoles.iter().enumerate() {
+                        sum += d[a] * scratch[j * len + k];
+                    }
+                    m[target as usize][dipole_lane] += sum;
                 }
             }
         }
@@ -390,34 +431,83 @@ impl Plan {
         }
     }
 
-    /// Adds the local expansion about `c_t` of the reduced multipole `m`
-    /// ([`Self::reduce`]) about `c_s`, `r = c_t − c_s`, to the coefficients
-    /// with `n₃ ≤ 1` of `local` ([`Self::complete`] fills in the others).
-    /// `scratch` holds [`Self::len`] values.
+    /// Fills the lanes of `batch` with the reduced multipoles `cells` (at
+    /// most [`WIDTH`], lane `s` from `cells[s]`, the rest zero), their
+    /// channels `0 .. C`.
     #[inline(always)]
-    pub(super) fn m2l<V: Vector>(
+    pub(super) fn load_batch<V: Vector, const C: usize>(
         &self,
-        r: [f64; 3],
-        m: &[Lanes],
-        scratch: &mut [f64],
-        local: &mut [Lanes],
+        cells: &[&[Lanes]],
+        batch: &mut Conversions<V, C>,
     ) {
-        self.derivatives_at(r, &self.conversion_derivatives, scratch);
-        // Four local coefficients at a time, each multipole term loaded once
-        // for the four; four independent sums, so that the FMAs do not wait
-        // on each other.
+        for (k, coefficient) in batch.multipoles.iter_mut().enumerate() {
+            for (c, channel) in coefficient.iter_mut().enumerate() {
+                let mut lanes = [0.0; WIDTH];
+                for (lane, cell) in lanes.iter_mut().zip(cells) {
+                    *lane = cell[k][c];
+                }
+                *channel = V::load(&lanes);
+            }
+        }
+    }
+
+    /// Adds, lane by lane, the local expansions about `c_t` of the reduced
+    /// multipoles ([`Self::reduce`]) in `batch` about the centres `c_s`,
+    /// `r = c_t − c_s` (one per lane), to the batch's sums of the local
+    /// coefficients with `n₃ ≤ 1` ([`Self::add_conversions`] then adds them
+    /// to the expansion, [`Self::complete`] fills in the others). One
+    /// vector lane per far cell: the derivatives of `1/r` and every term of
+    /// the sum serve [`WIDTH`] conversions at once.
+    #[inline(always)]
+    pub(super) fn m2l<V: Vector, const C: usize>(&self, r: [V; 3], batch: &mut Conversions<V, C>) {
+        self.derivatives_at(r, &self.conversion_derivatives, &mut batch.derivatives);
+        self.accumulate::<V, C, 0>(batch);
+        if C > CHANNEL_GROUP {
+            self.accumulate::<V, C, CHANNEL_GROUP>(batch);
+        }
+    }
+
+    /// The sums of [`Self::m2l`] for the channels `FIRST ..` (at most
+    /// [`CHANNEL_GROUP`] of them), so that the sums of one block stay in
+    /// sixteen AVX2 registers.
+    #[inline(always)]
+    fn accumulate<V: Vector, const C: usize, const FIRST: usize>(
+        &self,
+        batch: &mut Conversions<V, C>,
+    ) {
+        let channels = (C - FIRST).min(CHANNEL_GROUP);
+        let d = &batch.derivatives;
         for block in &self.m2l_blocks {
-            let mut acc = [V::splat(0.0); M2L_BLOCK];
+            let mut acc = [[V::splat(0.0); CHANNEL_GROUP]; M2L_BLOCK];
             let sums = &self.m2l_sum[block.start..block.start + block.terms];
-            for (mk, nm) in m.iter().zip(sums) {
-                let mv = V::load(mk);
+            for (mk, nm) in batch.multipoles.iter().zip(sums) {
                 for q in 0..M2L_BLOCK {
-                    acc[q] = V::splat(scratch[nm[q] as usize]).mul_add(mv, acc[q]);
+                    let dq = d[nm[q] as usize];
+                    for g in 0..channels {
+                        acc[q][g] = dq.mul_add(mk[FIRST + g], acc[q][g]);
+                    }
                 }
             }
-            for q in 0..block.used {
-                let ln = &mut local[block.n[q] as usize];
-                *ln = (V::load(ln) + acc[q]).store();
+            for (slot, sum) in block.slots.iter().zip(&acc).take(block.used) {
+                let total = &mut batch.sums[*slot as usize];
+                for g in 0..channels {
+                    total[FIRST + g] = total[FIRST + g] + sum[g];
+                }
+            }
+        }
+    }
+
+    /// Adds the conversions summed in `batch` (all lanes) to the
+    /// coefficients with `n₃ ≤ 1` of `local`, and empties the sums.
+    pub(super) fn add_conversions<V: Vector, const C: usize>(
+        &self,
+        batch: &mut Conversions<V, C>,
+        local: &mut [Lanes],
+    ) {
+        for (total, &n) in batch.sums.iter_mut().zip(&self.reduced) {
+            for c in 0..C {
+                local[n as usize][c] += total[c].sum();
+                total[c] = V::splat(0.0);
             }
         }
     }
@@ -478,6 +568,28 @@ impl Plan {
     }
 }
 
+/// The working storage of one cell's conversions ([`Plan::m2l`]): up to
+/// [`WIDTH`] far cells' reduced multipoles, one per lane, channels `0 ..
+/// C`; the derivatives of `1/r`; the lanes' sums of the local coefficients
+/// with `n₃ ≤ 1`, in reduced order.
+pub(super) struct Conversions<V, const C: usize> {
+    pub(super) multipoles: Vec<[V; C]>,
+    derivatives: Vec<V>,
+    sums: Vec<[V; C]>,
+}
+
+impl<V: Vector, const C: usize> Conversions<V, C> {
+    /// Zeroed storage for the expansions of `plan`.
+    pub(super) fn new(plan: &Plan) -> Self {
+        let zero = V::splat(0.0);
+        Self {
+            multipoles: vec![[zero; C]; plan.reduced_len()],
+            derivatives: vec![zero; plan.len()],
+            sums: vec![[zero; C]; plan.reduced_len()],
+        }
+    }
+}
+
 /// A local expansion evaluated at a point, every channel in its lane.
 #[derive(Clone, Copy, Debug)]
 pub(super) struct Evaluation<V> {
@@ -498,12 +610,14 @@ mod tests {
 
     const ORDER: usize = 14;
 
-    /// Charges and dipoles in channels 0..WIDTH: each source has a charge
-    /// in every channel and a dipole (varying with the channel).
+    /// The channel that carries the sources' dipoles.
+    const DIPOLE_LANE: usize = 4;
+
+    /// A charge in every channel and a dipole in [`DIPOLE_LANE`].
     struct Source {
         y: [f64; 3],
         q: Lanes,
-        d: [Lanes; 3],
+        d: [f64; 3],
     }
 
     fn sources(centre: [f64; 3], spread: f64) -> Vec<Source> {
@@ -518,7 +632,7 @@ mod tests {
             .map(|_| Source {
                 y: [0, 1, 2].map(|k| centre[k] + spread * next()),
                 q: [0; WIDTH].map(|_| next()),
-                d: [0, 1, 2].map(|_| [0; WIDTH].map(|_| next())),
+                d: [0, 1, 2].map(|_| next()),
             })
             .collect()
     }
@@ -540,7 +654,10 @@ mod tests {
                 k
             };
             for c in 0..WIDTH {
-                let dip = |m: [usize; 3]| (0..3).map(|a| s.d[a][c] * e(plus(m, a))).sum::<f64>();
+                let dip = |m: [usize; 3]| match c {
+                    DIPOLE_LANE => (0..3).map(|a| s.d[a] * e(plus(m, a))).sum::<f64>(),
+                    _ => 0.0,
+                };
                 v[c] += s.q[c] * e([0, 0, 0]) + dip([0, 0, 0]);
                 for (a, ga) in g.iter_mut().enumerate() {
                     let m = plus([0, 0, 0], a);
@@ -557,24 +674,52 @@ mod tests {
 
     fn multipole(plan: &Plan, sources: &[Source], centre: [f64; 3]) -> Vec<Lanes> {
         let mut m = vec![[0.0; WIDTH]; plan.len()];
-        let mut scratch = vec![0.0; plan.len()];
-        for s in sources {
-            let delta = [0, 1, 2].map(|k| s.y[k] - centre[k]);
-            let d = s.d.map(|d| Portable::load(&d));
-            plan.p2m(delta, Portable::load(&s.q), Some(d), &mut scratch, &mut m);
-        }
+        let mut scratch = vec![0.0; P2M_CHUNK * plan.len()];
+        let points: Vec<PointSource> = sources
+            .iter()
+            .map(|s| PointSource {
+                delta: [0, 1, 2].map(|k| s.y[k] - centre[k]),
+                charges: s.q,
+                dipole: s.d,
+            })
+            .collect();
+        plan.p2m::<Portable>(&points, DIPOLE_LANE, &mut scratch, &mut m);
         m
     }
 
     /// The local expansion about `c_s + r` of the multipole `m` about
     /// `c_s`: reduced, converted and completed, as the tree does it.
     fn converted(plan: &Plan, r: [f64; 3], m: &[Lanes]) -> Vec<Lanes> {
-        let mut full = m.to_vec();
-        let mut reduced = vec![[0.0; WIDTH]; plan.reduced_len()];
-        plan.reduce(&mut full, &mut reduced);
+        converted_together(plan, &[(r, m)])
+    }
+
+    /// The sum of the local expansions of several multipoles, converted in
+    /// the lanes of one batch.
+    fn converted_together(plan: &Plan, far: &[([f64; 3], &[Lanes])]) -> Vec<Lanes> {
+        let reduced: Vec<Vec<Lanes>> = far
+            .iter()
+            .map(|(_, m)| {
+                let mut full = m.to_vec();
+                let mut out = vec![[0.0; WIDTH]; plan.reduced_len()];
+                plan.reduce(&mut full, &mut out);
+                out
+            })
+            .collect();
+        let cells: Vec<&[Lanes]> = reduced.iter().map(|m| m.as_slice()).collect();
+        let mut batch = Conversions::<Portable, WIDTH>::new(plan);
+        plan.load_batch(&cells, &mut batch);
+        // Padding lanes take the first lane's distance: zero multipoles,
+        // finite derivatives.
+        let r = [0, 1, 2].map(|a| {
+            let mut lanes = [far[0].0[a]; WIDTH];
+            for (lane, (r, _)) in lanes.iter_mut().zip(far) {
+                *lane = r[a];
+            }
+            Portable::load(&lanes)
+        });
+        plan.m2l(r, &mut batch);
         let mut local = vec![[0.0; WIDTH]; plan.len()];
-        let mut scratch = vec![0.0; plan.len()];
-        plan.m2l::<Portable>(r, &reduced, &mut scratch, &mut local);
+        plan.add_conversions(&mut batch, &mut local);
         plan.complete(&mut local);
         local
     }
@@ -693,6 +838,11 @@ mod tests {
         }
     }
 
+    /// Sources within √3/2 of their centre, the target within 0.54 of its
+    /// own, 3 apart: the truncation error falls like ρ^(p+1), ρ ≤ (0.87 +
+    /// 0.54)/3 ≈ 0.47, so by ρ⁴ ≈ 0.05 every four orders in the worst case;
+    /// a factor 5 leaves room for the oscillation between neighbouring
+    /// orders of a random set of charges.
     #[test]
     fn the_error_falls_with_the_order() {
         let (cs, ct) = ([0.0; 3], [3.0, 0.0, 0.0]);
@@ -700,7 +850,7 @@ mod tests {
         let z = [0.3, 0.2, -0.4];
         let x = [0, 1, 2].map(|k| ct[k] + z[k]);
         let v = exact(&src, x).0;
-        let errors: Vec<f64> = [2, 4, 6, 8, 10]
+        let errors: Vec<f64> = [2, 6, 10, 14]
             .iter()
             .map(|&p| {
                 let plan = Plan::new(p);
@@ -713,7 +863,7 @@ mod tests {
             })
             .collect();
         for w in errors.windows(2) {
-            assert!(w[1] < w[0] / 3.0, "errors {errors:?}");
+            assert!(w[1] < w[0] / 5.0, "errors {errors:?}");
         }
     }
 
@@ -753,5 +903,33 @@ mod tests {
             let error = relative(&flat(&converted(&plan, r, &m)), &flat(&full));
             assert!(error < 1e-13, "order {p}: {error:e}");
         }
+    }
+
+    /// Conversions in the lanes of one batch add up to the conversions one
+    /// by one.
+    #[test]
+    fn a_batch_converts_each_lane_on_its_own() {
+        let plan = Plan::new(6);
+        let far: Vec<([f64; 3], Vec<Lanes>)> = (0..3)
+            .map(|k| {
+                let c = [0.3 * k as f64, -0.2, 0.1 * k as f64];
+                let r = [3.0 - c[0], 2.0 + k as f64 - c[1], -1.5 - c[2]];
+                (r, multipole(&plan, &sources(c, 1.0), c))
+            })
+            .collect();
+        let pairs: Vec<([f64; 3], &[Lanes])> =
+            far.iter().map(|(r, m)| (*r, m.as_slice())).collect();
+        let together = converted_together(&plan, &pairs);
+        let mut alone = vec![[0.0; WIDTH]; plan.len()];
+        for (r, m) in &pairs {
+            for (sum, l) in alone.iter_mut().zip(converted(&plan, *r, m)) {
+                for c in 0..WIDTH {
+                    sum[c] += l[c];
+                }
+            }
+        }
+        let flat = |l: &[Lanes]| l.iter().flatten().copied().collect::<Vec<_>>();
+        let error = relative(&flat(&together), &flat(&alone));
+        assert!(error < 1e-14, "{error:e}");
     }
 }

@@ -5,7 +5,7 @@
 //! (L2P), its near leaves by the direct sum's vector loop, its overlapping
 //! pairs by the kernel's exact forms, and the self terms.
 
-use super::cartesian::Lanes;
+use super::cartesian::{Conversions, Lanes, P2M_CHUNK, PointSource};
 use super::channels::{self, shift_psi};
 use super::octree::{add_scaled, sub};
 use super::{Prepared, Sums, TreeMobility};
@@ -298,13 +298,14 @@ fn leaf_multipole_with<V: Vector>(
     let plan = &tree.plan;
     let node = &tree.nodes[k];
     let rotation = tree.blocks.rotation();
-    let mut scratch = vec![0.0; plan.len()];
-    for j in node.start..node.end {
-        let delta = sub(tree.x[j], node.centre);
-        let t = rotation.then(|| load.t[j]);
-        let (q, d) = channels::source::<V>(delta, tree.a[j], load.f[j], t);
-        plan.p2m(delta, q, Some(d), &mut scratch, out);
-    }
+    let sources: Vec<PointSource> = (node.start..node.end)
+        .map(|j| {
+            let delta = sub(tree.x[j], node.centre);
+            channels::source(delta, tree.a[j], load.f[j], rotation.then(|| load.t[j]))
+        })
+        .collect();
+    let mut scratch = vec![0.0; P2M_CHUNK * plan.len()];
+    plan.p2m::<V>(&sources, channels::DIPOLE_LANE, &mut scratch, out);
 }
 
 dispatched! {
@@ -361,19 +362,51 @@ fn local_with<V: Vector>(
         shift_psi(&mut parent_local, [-h[0], -h[1], -h[2]]);
         plan.l2l::<V>(h, &parent_local, &mut scratch, out);
     }
+    if tree.blocks.rotation() {
+        convert_far::<V, { channels::channels(true) }>(tree, k, multipoles, out);
+    } else {
+        convert_far::<V, { channels::channels(false) }>(tree, k, multipoles, out);
+    }
+}
+
+/// Adds the conversions (M2L) of the far cells of cell `k` to its local
+/// expansion `out`, [`WIDTH`] far cells at a time, one per vector lane,
+/// `C` potentials each, and completes it.
+#[inline(always)]
+fn convert_far<V: Vector, const C: usize>(
+    tree: &TreeMobility,
+    k: usize,
+    multipoles: &[Lanes],
+    out: &mut [Lanes],
+) {
+    let s = &tree.structure;
+    let plan = &tree.plan;
     let (fs, fe) = s.lists.far_ranges[k];
+    if fe == fs {
+        return;
+    }
+    let centre = tree.nodes[k].centre;
     let reduced_len = plan.reduced_len();
-    let mut moved = vec![[0.0; WIDTH]; reduced_len];
-    for &far in &s.lists.far[fs as usize..fe as usize] {
-        let far = far as usize;
-        let r = sub(node.centre, tree.nodes[far].centre);
-        moved.copy_from_slice(&multipoles[far * reduced_len..(far + 1) * reduced_len]);
-        shift_psi(&mut moved, [-r[0], -r[1], -r[2]]);
-        plan.m2l::<V>(r, &moved, &mut scratch, out);
+    let mut batch = Conversions::<V, C>::new(plan);
+    for group in s.lists.far[fs as usize..fe as usize].chunks(WIDTH) {
+        let cells: Vec<&[Lanes]> = group
+            .iter()
+            .map(|&far| &multipoles[far as usize * reduced_len..(far as usize + 1) * reduced_len])
+            .collect();
+        plan.load_batch(&cells, &mut batch);
+        // Lanes past the group's end convert zero multipoles from the first
+        // cell's distance, so that their derivatives stay finite.
+        let distance = |far: u32| sub(centre, tree.nodes[far as usize].centre);
+        let mut r = [distance(group[0]); WIDTH];
+        for (lane, &far) in r.iter_mut().zip(group) {
+            *lane = distance(far);
+        }
+        let r: [V; 3] = [0, 1, 2].map(|a| V::load(&r.map(|lane| lane[a])));
+        channels::shift_psi_lanes(&mut batch.multipoles, [-r[0], -r[1], -r[2]]);
+        plan.m2l(r, &mut batch);
     }
-    if fe > fs {
-        plan.complete(out);
-    }
+    plan.add_conversions(&mut batch, out);
+    plan.complete(out);
 }
 
 dispatched! {

@@ -255,10 +255,11 @@ pub struct TreeCounts {
     pub near_pairs: usize,
     /// Coefficients of one expansion (eight potentials each).
     pub coefficients: usize,
-    /// Multiply-adds of eight lanes in one conversion as executed: the
-    /// pairs of multi-indices `(n, m)` with `|n| + |m| ≤ p` (`C(p + 6, 6)`),
-    /// the `n` padded to blocks of four.
-    pub conversion_terms: usize,
+    /// Multiply-adds of one conversion as executed: the pairs of reduced
+    /// multi-indices `(n, m)` with `|n| + |m| ≤ p`, `n₃, m₃ ≤ 1`, the `n`
+    /// padded to blocks, times the potentials converted (4, or 7 with
+    /// rotation).
+    pub conversion_multiply_adds: usize,
 }
 
 impl TreeMobility {
@@ -284,7 +285,9 @@ impl TreeMobility {
             conversions: s.lists.far.len(),
             near_pairs,
             coefficients: self.plan.len(),
-            conversion_terms: self.plan.conversion_terms(),
+            conversion_multiply_adds: self
+                .plan
+                .conversion_multiply_adds(channels::channels(self.blocks.rotation())),
         }
     }
 }
