@@ -97,8 +97,16 @@ pub(super) struct Plan {
     /// the block's first `n`).
     m2l_blocks: Vec<M2lBlock>,
     m2l_sum: Vec<[u32; M2L_BLOCK]>,
-    /// Every pair `k ≤ m`: `(m, k, m − k)`, for M2M and L2L.
-    shifts: Vec<(u32, u32, u32)>,
+    /// M2M from a reduced child: for every `m` (full index), a run
+    /// `m2m_runs[m]` of `m2m_terms`, `(reduced index of k, index of m − k)`
+    /// for every `k ≤ m` with `k₃ ≤ 1`.
+    m2m_runs: Vec<(u32, u32)>,
+    m2m_terms: Vec<(u32, u32)>,
+    /// L2L into the reduced coefficients: for every reduced `k`, a run
+    /// `l2l_runs[k]` of `l2l_terms`, `(index of n, index of n − k)` for
+    /// every `n ≥ k` with `|n| ≤ p`.
+    l2l_runs: Vec<(u32, u32)>,
+    l2l_terms: Vec<(u32, u32)>,
     /// `index of n + e_a` for `n` of degree ≤ p − 1, and of `n + e_a + e_b`
     /// (`ab` = xx, yy, zz, xy, xz, yz) for degree ≤ p − 2.
     plus_one: [Vec<u32>; 3],
@@ -233,14 +241,30 @@ impl Plan {
                 });
             }
         }
-        let mut shifts = Vec::new();
-        for (mi, m) in indices.iter().enumerate() {
-            for (ki, k) in indices.iter().enumerate() {
-                if (0..3).all(|i| k[i] <= m[i]) {
-                    let diff = index([m[0] - k[0], m[1] - k[1], m[2] - k[2]]);
-                    shifts.push((mi as u32, ki as u32, diff));
+        let below_or_at = |k: &[usize; 3], m: &[usize; 3]| (0..3).all(|i| k[i] <= m[i]);
+        let difference =
+            |m: &[usize; 3], k: &[usize; 3]| index([m[0] - k[0], m[1] - k[1], m[2] - k[2]]);
+        let mut m2m_runs = Vec::with_capacity(indices.len());
+        let mut m2m_terms = Vec::new();
+        for m in &indices {
+            let start = m2m_terms.len() as u32;
+            for (slot, k) in reduced_indices.iter().enumerate() {
+                if below_or_at(k, m) {
+                    m2m_terms.push((slot as u32, difference(m, k)));
                 }
             }
+            m2m_runs.push((start, m2m_terms.len() as u32));
+        }
+        let mut l2l_runs = Vec::with_capacity(reduced_indices.len());
+        let mut l2l_terms = Vec::new();
+        for k in &reduced_indices {
+            let start = l2l_terms.len() as u32;
+            for n in &indices {
+                if below_or_at(k, n) {
+                    l2l_terms.push((index(*n), difference(n, k)));
+                }
+            }
+            l2l_runs.push((start, l2l_terms.len() as u32));
         }
         let below = |q: Option<usize>| q.map_or(0, count);
         let plus_one = [0, 1, 2].map(|a| {
@@ -275,7 +299,10 @@ impl Plan {
             completion,
             m2l_blocks,
             m2l_sum,
-            shifts,
+            m2m_runs,
+            m2m_terms,
+            l2l_runs,
+            l2l_terms,
             plus_one,
             plus_two,
         }
@@ -413,8 +440,10 @@ impl Plan {
         }
     }
 
-    /// Adds the multipole `child`, about a centre `h` from the parent's, to
-    /// the parent's `parent`.
+    /// Adds the reduced multipole `child` ([`Self::reduce`]), about a centre
+    /// `h` from the parent's, to the parent's full multipole `parent`: the
+    /// same potential far away as the child's full multipole would give.
+    /// One sum per parent coefficient, kept in registers.
     #[inline(always)]
     pub(super) fn m2m<V: Vector>(
         &self,
@@ -424,10 +453,12 @@ impl Plan {
         parent: &mut [Lanes],
     ) {
         self.monomials([-h[0], -h[1], -h[2]], scratch);
-        for &(m, k, diff) in &self.shifts {
-            let pm = &mut parent[m as usize];
-            let w = V::splat(scratch[diff as usize]);
-            *pm = w.mul_add(V::load(&child[k as usize]), V::load(pm)).store();
+        for (pm, &(s, e)) in parent.iter_mut().zip(&self.m2m_runs) {
+            let mut acc = V::load(pm);
+            for &(k, diff) in &self.m2m_terms[s as usize..e as usize] {
+                acc = V::splat(scratch[diff as usize]).mul_add(V::load(&child[k as usize]), acc);
+            }
+            *pm = acc.store();
         }
     }
 
@@ -513,7 +544,9 @@ impl Plan {
     }
 
     /// Adds the local expansion `parent`, translated to a child's centre `h`
-    /// from the parent's, to the child's `child`.
+    /// from the parent's, to the coefficients with `n₃ ≤ 1` of the child's
+    /// `child` ([`Self::complete`] fills in the others). One sum per child
+    /// coefficient, kept in registers.
     #[inline(always)]
     pub(super) fn l2l<V: Vector>(
         &self,
@@ -523,10 +556,13 @@ impl Plan {
         child: &mut [Lanes],
     ) {
         self.monomials(h, scratch);
-        for &(n, k, diff) in &self.shifts {
+        for (&k, &(s, e)) in self.reduced.iter().zip(&self.l2l_runs) {
             let ck = &mut child[k as usize];
-            let w = V::splat(scratch[diff as usize]);
-            *ck = w.mul_add(V::load(&parent[n as usize]), V::load(ck)).store();
+            let mut acc = V::load(ck);
+            for &(n, diff) in &self.l2l_terms[s as usize..e as usize] {
+                acc = V::splat(scratch[diff as usize]).mul_add(V::load(&parent[n as usize]), acc);
+            }
+            *ck = acc.store();
         }
     }
 
@@ -783,14 +819,21 @@ mod tests {
         let child = [0.3, -0.2, 0.25];
         let parent = [0.0, 0.1, -0.2];
         let src = sources(child, 0.5);
-        let direct = multipole(&plan, &src, parent);
+        let reduced = |mut full: Vec<Lanes>| {
+            let mut out = vec![[0.0; WIDTH]; plan.reduced_len()];
+            plan.reduce(&mut full, &mut out);
+            out
+        };
+        let direct = reduced(multipole(&plan, &src, parent));
         let mut moved = vec![[0.0; WIDTH]; plan.len()];
         let mut scratch = vec![0.0; plan.len()];
         let h = [0, 1, 2].map(|k| child[k] - parent[k]);
-        plan.m2m::<Portable>(h, &multipole(&plan, &src, child), &mut scratch, &mut moved);
-        // Translation is exact degree by degree: the same polynomial moments.
+        let child = reduced(multipole(&plan, &src, child));
+        plan.m2m::<Portable>(h, &child, &mut scratch, &mut moved);
+        // Translation is exact degree by degree: the same reduced moments
+        // as the multipole taken about the parent's centre.
         let flat = |m: &[Lanes]| m.iter().flatten().copied().collect::<Vec<_>>();
-        let error = relative(&flat(&moved), &flat(&direct));
+        let error = relative(&flat(&reduced(moved)), &flat(&direct));
         assert!(error < 1e-13, "M2M error {error:e}");
     }
 
@@ -828,6 +871,7 @@ mod tests {
         let h = [0.5, 0.4, -0.3];
         let mut child = vec![[0.0; WIDTH]; plan.len()];
         plan.l2l::<Portable>(h, &parent, &mut scratch, &mut child);
+        plan.complete(&mut child);
         let z = [0.2, -0.3, 0.1];
         let x = [0, 1, 2].map(|k| ct[k] + h[k] + z[k]);
         let e = plan.l2p::<Portable>(z, &child, &mut scratch);

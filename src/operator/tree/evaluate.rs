@@ -126,9 +126,9 @@ impl TreeMobility {
     /// Every cell's reduced multipole of the loads,
     /// [`super::cartesian::reduced_count`]`(p)` coefficients per cell: the
     /// leaves from their spheres, then the inner cells from their children,
-    /// deepest level first, then each reduced for the conversions.
+    /// deepest level first.
     fn multipoles(&self, load: &Prepared) -> Vec<Lanes> {
-        let len = self.plan.len();
+        let len = self.plan.reduced_len();
         let mut m = vec![[0.0; WIDTH]; self.nodes.len() * len];
         m.par_chunks_mut(len)
             .enumerate()
@@ -142,13 +142,7 @@ impl TreeMobility {
                 .filter(|(k, _)| self.nodes[s + k].children > 0)
                 .for_each(|(k, out)| parent_multipole(self, s + k, children, e, out));
         }
-        let reduced_len = self.plan.reduced_len();
-        let mut reduced = vec![[0.0; WIDTH]; self.nodes.len() * reduced_len];
-        reduced
-            .par_chunks_mut(reduced_len)
-            .zip(m.par_chunks_mut(len))
-            .for_each(|(out, full)| self.plan.reduce(full, out));
-        reduced
+        m
     }
 
     /// Every cell's local expansion (those of `needed` alone, if given),
@@ -284,7 +278,7 @@ impl TreeMobility {
 }
 
 dispatched! {
-    /// The multipole of leaf `k` from its spheres (P2M).
+    /// The reduced multipole of leaf `k` from its spheres (P2M).
     fn leaf_multipole => leaf_multipole_with(tree: &TreeMobility, k: usize, load: &Prepared, out: &mut [Lanes]) -> ()
 }
 
@@ -305,12 +299,14 @@ fn leaf_multipole_with<V: Vector>(
         })
         .collect();
     let mut scratch = vec![0.0; P2M_CHUNK * plan.len()];
-    plan.p2m::<V>(&sources, channels::DIPOLE_LANE, &mut scratch, out);
+    let mut full = vec![[0.0; WIDTH]; plan.len()];
+    plan.p2m::<V>(&sources, channels::DIPOLE_LANE, &mut scratch, &mut full);
+    plan.reduce(&mut full, out);
 }
 
 dispatched! {
-    /// The multipole of inner cell `k` from its children's (M2M), which
-    /// `children` holds from node `first` on.
+    /// The reduced multipole of inner cell `k` from its children's
+    /// reduced multipoles (M2M), which `children` holds from node `first` on.
     fn parent_multipole => parent_multipole_with(tree: &TreeMobility, k: usize, children: &[Lanes], first: usize, out: &mut [Lanes]) -> ()
 }
 
@@ -323,16 +319,18 @@ fn parent_multipole_with<V: Vector>(
     out: &mut [Lanes],
 ) {
     let plan = &tree.plan;
-    let len = plan.len();
+    let len = plan.reduced_len();
     let node = &tree.nodes[k];
-    let mut scratch = vec![0.0; len];
+    let mut scratch = vec![0.0; plan.len()];
+    let mut full = vec![[0.0; WIDTH]; plan.len()];
     let mut moved = vec![[0.0; WIDTH]; len];
     for c in node.first_child..node.first_child + node.children {
         let h = sub(tree.nodes[c].centre, node.centre);
         moved.copy_from_slice(&children[(c - first) * len..(c - first + 1) * len]);
         shift_psi(&mut moved, h);
-        plan.m2m::<V>(h, &moved, &mut scratch, out);
+        plan.m2m::<V>(h, &moved, &mut scratch, &mut full);
     }
+    plan.reduce(&mut full, out);
 }
 
 dispatched! {
@@ -367,11 +365,12 @@ fn local_with<V: Vector>(
     } else {
         convert_far::<V, { channels::channels(false) }>(tree, k, multipoles, out);
     }
+    plan.complete(out);
 }
 
-/// Adds the conversions (M2L) of the far cells of cell `k` to its local
-/// expansion `out`, [`WIDTH`] far cells at a time, one per vector lane,
-/// `C` potentials each, and completes it.
+/// Adds the conversions (M2L) of the far cells of cell `k` to the
+/// coefficients with `n₃ ≤ 1` of its local expansion `out`, [`WIDTH`] far
+/// cells at a time, one per vector lane, `C` potentials each.
 #[inline(always)]
 fn convert_far<V: Vector, const C: usize>(
     tree: &TreeMobility,
@@ -406,7 +405,6 @@ fn convert_far<V: Vector, const C: usize>(
         plan.m2l(r, &mut batch);
     }
     plan.add_conversions(&mut batch, out);
-    plan.complete(out);
 }
 
 dispatched! {
