@@ -1,7 +1,8 @@
 //! Pairs of overlapping spheres, found with an R*-tree (rstar), never by
-//! testing all N² pairs.
+//! testing all N² pairs, the spheres' queries in parallel.
 
 use crate::particles::Particles;
+use rayon::prelude::*;
 use rstar::RTree;
 use rstar::primitives::GeomWithData;
 
@@ -26,29 +27,29 @@ pub fn overlapping_pairs(p: &Particles, reach: f64) -> Vec<Overlap> {
         .collect();
     let tree = RTree::bulk_load(points);
     let a_max = p.max_radius();
-    let mut pairs = Vec::new();
-    for i in 0..p.len() {
-        let centre = [p.x[i], p.y[i], p.z[i]];
-        let search = reach * (p.radius[i] + a_max);
-        for found in tree.locate_within_distance(centre, search * search) {
-            let j = found.data;
-            if j <= i {
-                continue;
-            }
-            // The same predicate, evaluated the same way, as the direct sum's
-            // mask, so that the two agree on every pair to the last bit.
-            let d = [p.x[i] - p.x[j], p.y[i] - p.y[j], p.z[i] - p.z[j]];
-            let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
-            let contact = reach * (p.radius[i] + p.radius[j]);
-            if r2 < contact * contact {
-                pairs.push(Overlap {
-                    i,
-                    j,
-                    distance: r2.sqrt(),
-                });
-            }
-        }
-    }
+    let mut pairs: Vec<Overlap> = (0..p.len())
+        .into_par_iter()
+        .flat_map_iter(|i| {
+            let centre = [p.x[i], p.y[i], p.z[i]];
+            let search = reach * (p.radius[i] + a_max);
+            tree.locate_within_distance(centre, search * search)
+                .filter_map(move |found| {
+                    let j = found.data;
+                    // The same predicate, evaluated the same way, as the
+                    // direct sum's mask, so that the two agree on every pair
+                    // to the last bit.
+                    let d = [p.x[i] - p.x[j], p.y[i] - p.y[j], p.z[i] - p.z[j]];
+                    let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+                    let contact = reach * (p.radius[i] + p.radius[j]);
+                    (j > i && r2 < contact * contact).then(|| Overlap {
+                        i,
+                        j,
+                        distance: r2.sqrt(),
+                    })
+                })
+                .collect::<Vec<_>>()
+        })
+        .collect();
     pairs.sort_by_key(|o| (o.i, o.j));
     pairs
 }

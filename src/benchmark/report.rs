@@ -88,11 +88,11 @@ impl Sets {
             tolerance_n: 1000,
             tolerances: vec![1e-2, 1e-3, 1e-4, 1e-5, 1e-6, 1e-8, 1e-10, 1e-12],
             accuracy_n: 100_000,
-            accuracies: vec![1e-2, 1e-3, 1e-4, 1e-5, 1e-6, 1e-8],
+            accuracies: vec![1e-2, 1e-3, 1e-4, 1e-5, 1e-6, 1e-8, 1e-10],
             pareto_sizes: vec![100_000],
             orders: vec![2, 4, 6, 8, 10],
             thetas: vec![0.4, 0.5, 0.6, 0.7],
-            tree_sizes: vec![1_000, 10_000, 100_000, 1_000_000],
+            tree_sizes: vec![1_000, 10_000, 100_000, 1_000_000, 10_000_000],
             tree_direct_up_to: 100_000,
             runs: vec![(1_000, 0.5), (10_000, 0.1), (100_000, 0.05)],
             cluster_sparse: 99_000,
@@ -513,18 +513,34 @@ fn resistance_section(r: &mut Report, sets: &Sets, machine: &Machine) -> Result<
     )
 }
 
-/// The tree at asked accuracies: time, achieved errors, work per target
-/// and arithmetic rates.
+/// The tree at asked accuracies, without and with rotation: time, achieved
+/// errors, work per target and arithmetic rates. Returns the translation
+/// rows (the FMM3D comparison sets them beside FMM3D's).
 fn asked_accuracy_section(r: &mut Report, sets: &Sets) -> Vec<AccuracyPoint> {
-    let n = sets.accuracy_n;
     r.section("The far field at an asked accuracy");
-    let (direct, points) = far_field_at_accuracies(n, &sets.accuracies, Blocks::Translation);
+    let translation = asked_accuracy_table(r, sets, Blocks::Translation);
+    asked_accuracy_table(r, sets, Blocks::TranslationRotation);
+    translation
+}
+
+/// One table of [`asked_accuracy_section`].
+fn asked_accuracy_table(r: &mut Report, sets: &Sets, blocks: Blocks) -> Vec<AccuracyPoint> {
+    let n = sets.accuracy_n;
+    let (direct, points) = far_field_at_accuracies(n, &sets.accuracies, blocks);
+    let (unknowns, loads) = if blocks.rotation() {
+        (
+            "translation and rotation (6N)",
+            "pseudo-random forces and torques",
+        )
+    } else {
+        ("translation (3N)", "pseudo-random forces")
+    };
     r.text(&format!(
         "N = {n} spheres of radii 1 at random in a ball at volume fraction {:.0}%, \
-         translation (3N), the tree as the accuracy control builds it for each asked \
+         {unknowns}, the tree as the accuracy control builds it for each asked \
          accuracy (`[solver] accuracy`). Errors: relative 2-norm error of every \
-         velocity against the direct sum (one product: {} s), for the settling \
-         loads and for pseudo-random forces; `sampled`: the control's own estimate \
+         generalised velocity against the direct sum (one product: {} s), for the \
+         settling loads and for {loads}; `sampled`: the control's own estimate \
          on 256 targets. The control's time includes building the tree. Work per \
          target: multipole-to-local conversions and near pairs; rates: the near \
          pairs per second of the leaf stage, and the far stage's arithmetic \

@@ -2,8 +2,8 @@
 
 use rand_chacha::ChaCha8Rng;
 use rand_chacha::rand_core::{Rng, SeedableRng};
-use rstar::RTree;
-use rstar::primitives::GeomWithData;
+use std::collections::HashMap;
+use std::hash::{BuildHasherDefault, Hasher};
 
 /// Centres of a `counts[0] × counts[1] × counts[2]` cubic lattice of the given
 /// spacing centred on `centre`, x index fastest, then y, then z (docs/SCENES.md).
@@ -47,9 +47,97 @@ fn uniform(rng: &mut ChaCha8Rng) -> f64 {
     (rng.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
 }
 
+/// The spheres placed so far, binned in cubic cells of side `side` (at least
+/// the largest distance at which two spheres can come closer than the gap),
+/// so that a candidate's possible neighbours lie in its cell and the 26
+/// around it. Random sequential addition inserts and queries once per
+/// attempt: a hash of cells does both in O(1), where an R*-tree's insertion
+/// made a cloud of 10⁷ spheres take five minutes.
+struct Placed {
+    side: f64,
+    cells: Cells,
+}
+
+/// The centres and radii placed in each cell, by [`Placed::key`].
+type Cells = HashMap<u64, Vec<([f64; 3], f64)>, BuildHasherDefault<CellHasher>>;
+
+/// The hash of a cell key: the SplitMix64 finaliser (Steele, Lea & Flood
+/// 2014), every key bit reaching every hash bit, at a fraction of the
+/// default SipHash's cost, which made the look-ups most of a cloud's
+/// generation time.
+#[derive(Default)]
+struct CellHasher(u64);
+
+impl Hasher for CellHasher {
+    fn write(&mut self, bytes: &[u8]) {
+        for &b in bytes {
+            self.write_u64(u64::from(b));
+        }
+    }
+
+    fn write_u64(&mut self, key: u64) {
+        let mut z = (self.0 ^ key).wrapping_add(0x9e37_79b9_7f4a_7c15);
+        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+        self.0 = z ^ (z >> 31);
+    }
+
+    fn finish(&self) -> u64 {
+        self.0
+    }
+}
+
+impl Placed {
+    fn new(side: f64) -> Self {
+        Self {
+            side,
+            cells: HashMap::default(),
+        }
+    }
+
+    /// The integer coordinates of the cell holding `p`.
+    fn cell(&self, p: [f64; 3]) -> [i64; 3] {
+        p.map(|x| (x / self.side).floor() as i64)
+    }
+
+    /// One key per cell: 21 bits per coordinate, offset to be positive
+    /// (cells from −2²⁰ to 2²⁰ along each axis, far more than any cloud that
+    /// fits in memory spans).
+    fn key(c: [i64; 3]) -> u64 {
+        c.iter().fold(0, |key, &x| {
+            (key << 21) | ((x + (1 << 20)) as u64 & ((1 << 21) - 1))
+        })
+    }
+
+    fn insert(&mut self, p: [f64; 3], a: f64) {
+        let key = Self::key(self.cell(p));
+        self.cells.entry(key).or_default().push((p, a));
+    }
+
+    /// Whether a sphere of radius `a` at `p` keeps a surface gap of at
+    /// least `gap` to every sphere placed.
+    fn clear(&self, p: [f64; 3], a: f64, gap: f64) -> bool {
+        let c = self.cell(p);
+        (-1..=1).all(|dx| {
+            (-1..=1).all(|dy| {
+                (-1..=1).all(|dz| {
+                    self.cells
+                        .get(&Self::key([c[0] + dx, c[1] + dy, c[2] + dz]))
+                        .is_none_or(|spheres| {
+                            spheres.iter().all(|(q, b)| {
+                                let d = [p[0] - q[0], p[1] - q[1], p[2] - q[2]];
+                                (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt() >= a + b + gap
+                            })
+                        })
+                })
+            })
+        })
+    }
+}
+
 /// Random sequential addition: each sphere draws a radius, then centres
 /// uniform in the ball until one keeps its gaps to every sphere placed
-/// before (neighbours found with an R*-tree).
+/// before (neighbours found in a grid of cells, [`Placed`]).
 pub fn cloud(spec: &CloudSpec) -> Result<Vec<([f64; 3], f64)>, String> {
     let (lo, hi) = spec.radii;
     if hi >= spec.cloud_radius {
@@ -59,7 +147,7 @@ pub fn cloud(spec: &CloudSpec) -> Result<Vec<([f64; 3], f64)>, String> {
         ));
     }
     let mut rng = ChaCha8Rng::seed_from_u64(spec.seed);
-    let mut tree: RTree<GeomWithData<[f64; 3], f64>> = RTree::new();
+    let mut placed_so_far = Placed::new(2.0 * hi + spec.min_gap);
     let mut out = Vec::with_capacity(spec.count);
     let mut volume = 0.0;
     for k in 0..spec.count {
@@ -83,14 +171,8 @@ pub fn cloud(spec: &CloudSpec) -> Result<Vec<([f64; 3], f64)>, String> {
                 spec.centre[1] + reach * u[1],
                 spec.centre[2] + reach * u[2],
             ];
-            let search = a + hi + spec.min_gap;
-            let clear = tree.locate_within_distance(p, search * search).all(|q| {
-                let d = [p[0] - q.geom()[0], p[1] - q.geom()[1], p[2] - q.geom()[2]];
-                let r = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
-                r >= a + q.data + spec.min_gap
-            });
-            if clear {
-                tree.insert(GeomWithData::new(p, a));
+            if placed_so_far.clear(p, a, spec.min_gap) {
+                placed_so_far.insert(p, a);
                 out.push((p, a));
                 volume += if spec.planar {
                     (a / spec.cloud_radius).powi(2)
