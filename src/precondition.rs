@@ -23,8 +23,10 @@
 //!   factorisation of size 3 × groups, both once per configuration.
 
 use crate::kernel;
+use crate::neighbors::OverlapLists;
 use crate::operator::Blocks;
 use crate::particles::Particles;
+use crate::simd::{Vector, WIDTH, dispatched};
 use crate::solver::{Diagonal, Preconditioner};
 use faer::linalg::solvers::{Llt, Solve};
 use faer::{Mat, Side};
@@ -133,34 +135,72 @@ fn grid_groups(p: &Particles, params: &CoarseParams) -> (Vec<usize>, usize) {
     }
 }
 
+/// Positions, radii and lane weights (1 for a sphere, 0 for padding) of
+/// up to [`WIDTH`] spheres of one group.
+#[derive(Clone, Copy)]
+struct GroupBlock {
+    x: [[f64; WIDTH]; 3],
+    radius: [f64; WIDTH],
+    radius2: [f64; WIDTH],
+    weight: [f64; WIDTH],
+}
+
+/// The spheres of one group in [`GroupBlock`]s.
+fn pack_group(p: &Particles, members: &[usize]) -> Vec<GroupBlock> {
+    members
+        .chunks(WIDTH)
+        .map(|lanes| {
+            let mut b = GroupBlock {
+                // Padding far away, weight 0: an exact zero.
+                x: [[1e15; WIDTH]; 3],
+                radius: [0.0; WIDTH],
+                radius2: [0.0; WIDTH],
+                weight: [0.0; WIDTH],
+            };
+            for (l, &j) in lanes.iter().enumerate() {
+                b.x[0][l] = p.x[j];
+                b.x[1][l] = p.y[j];
+                b.x[2][l] = p.z[j];
+                b.radius[l] = p.radius[j];
+                b.radius2[l] = p.radius[j] * p.radius[j];
+                b.weight[l] = 1.0;
+            }
+            b
+        })
+        .collect()
+}
+
 /// `E = Zᵀ M^tt Z`: the 3 × 3 blocks `Σ_{i∈a, j∈b} M^tt_ij`, self terms
 /// included, one pass over all pairs in parallel over groups of targets
-/// (each task owns its block row, summed in a fixed order).
+/// (each task owns its block row, summed in a fixed order). Apart pairs run
+/// through the far form [`kernel::far`] a vector of sources at a time
+/// (overlapping pairs masked, as in the direct sum), overlapping pairs and
+/// the self terms through their exact forms.
 fn coarse_mobility(p: &Particles, group: &[usize], groups: usize) -> Mat<f64> {
     let mut members: Vec<Vec<usize>> = vec![Vec::new(); groups];
     for (k, &g) in group.iter().enumerate() {
         members[g].push(k);
     }
+    let sources: Vec<Vec<GroupBlock>> = members.iter().map(|m| pack_group(p, m)).collect();
+    let overlaps = OverlapLists::new(p);
     let dim = 3 * groups;
     let rows: Vec<Vec<f64>> = members
         .par_iter()
         .map(|targets| {
             // Row block of this group: 3 rows × dim columns, row-major.
             let mut row = vec![0.0; 3 * dim];
+            coarse_row(p, targets, &sources, &mut row);
             for &i in targets {
                 let (xi, ai) = (p.centre(i), p.radius[i]);
-                for (j, &gj) in group.iter().enumerate() {
-                    let col = 3 * gj;
-                    if i == j {
-                        for a in 0..3 {
-                            row[a * dim + col + a] += kernel::self_translation(ai);
-                        }
-                        continue;
-                    }
+                for a in 0..3 {
+                    row[a * dim + 3 * group[i] + a] += kernel::self_translation(ai);
+                }
+                for &j in overlaps.partners(i) {
                     let d = xi - p.centre(j);
                     let r = d.norm();
                     let rhat = if r > 0.0 { d / r } else { d };
                     let c = kernel::pair(r, ai, p.radius[j]);
+                    let col = 3 * group[j];
                     for a in 0..3 {
                         for b in 0..3 {
                             let iso = if a == b { c.tt_iso } else { 0.0 };
@@ -173,6 +213,59 @@ fn coarse_mobility(p: &Particles, group: &[usize], groups: usize) -> Mat<f64> {
         })
         .collect();
     Mat::from_fn(dim, dim, |r, c| rows[r / 3][(r % 3) * dim + c])
+}
+
+dispatched! {
+    /// The far-form sums `Σ_{i∈targets, j∈b} M^tt_ij` of apart pairs for
+    /// every group `b`, added to the block row `row` (3 rows of `3 ×
+    /// groups`).
+    fn coarse_row => coarse_row_with(p: &Particles, targets: &[usize], sources: &[Vec<GroupBlock>], row: &mut [f64]) -> ()
+}
+
+#[inline(always)]
+fn coarse_row_with<V: Vector>(
+    p: &Particles,
+    targets: &[usize],
+    sources: &[Vec<GroupBlock>],
+    row: &mut [f64],
+) {
+    let dim = row.len() / 3;
+    for (b, blocks) in sources.iter().enumerate() {
+        // xx, yy, zz, xy, xz, yz of Σ (tt_iso I + tt_dyad r̂r̂ᵀ).
+        let mut acc = [V::splat(0.0); 6];
+        for &i in targets {
+            let xi = [p.x[i], p.y[i], p.z[i]].map(V::splat);
+            let (ai, ai2) = (V::splat(p.radius[i]), V::splat(p.radius[i] * p.radius[i]));
+            for s in blocks {
+                let d = [0, 1, 2].map(|k| xi[k] - V::load(&s.x[k]));
+                let r2 = d[2].mul_add(d[2], d[1].mul_add(d[1], d[0] * d[0]));
+                let contact = ai + V::load(&s.radius);
+                let inv_r = r2.inv_sqrt().keep_where_ge(r2, contact * contact);
+                let c = kernel::far(inv_r, ai2 + V::load(&s.radius2));
+                let weight = V::load(&s.weight);
+                let iso = c.tt_iso * weight;
+                let dyad = c.tt_dyad * inv_r * inv_r * weight;
+                for (k, (a, bb)) in [(0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2)]
+                    .into_iter()
+                    .enumerate()
+                {
+                    let diagonal = if a == bb { iso } else { V::splat(0.0) };
+                    acc[k] = (dyad * d[a]).mul_add(d[bb], acc[k] + diagonal);
+                }
+            }
+        }
+        let col = 3 * b;
+        for (k, (a, bb)) in [(0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2)]
+            .into_iter()
+            .enumerate()
+        {
+            let sum = acc[k].sum();
+            row[a * dim + col + bb] += sum;
+            if a != bb {
+                row[bb * dim + col + a] += sum;
+            }
+        }
+    }
 }
 
 impl Preconditioner for TwoLevel {
@@ -238,5 +331,66 @@ impl Preconditioner for ResistancePreconditioner {
             Self::SelfResistance(d) => d.apply(v, z),
             Self::TwoLevel(t) => t.apply(v, z),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::Vector3;
+
+    /// `E` pair by pair from the exact blocks of [`kernel::pair`].
+    fn coarse_pair_by_pair(p: &Particles, group: &[usize], groups: usize) -> Mat<f64> {
+        let mut e = Mat::<f64>::zeros(3 * groups, 3 * groups);
+        for i in 0..p.len() {
+            for j in 0..p.len() {
+                let block = if i == j {
+                    nalgebra::Matrix3::identity() * kernel::self_translation(p.radius[i])
+                } else {
+                    let d: Vector3<f64> = p.centre(i) - p.centre(j);
+                    let r = d.norm();
+                    let rhat = if r > 0.0 { d / r } else { d };
+                    kernel::pair(r, p.radius[i], p.radius[j]).tt(&rhat)
+                };
+                for a in 0..3 {
+                    for b in 0..3 {
+                        e[(3 * group[i] + a, 3 * group[j] + b)] += block[(a, b)];
+                    }
+                }
+            }
+        }
+        e
+    }
+
+    /// Polydisperse spheres (radii 0.5–2), some overlapping, one nested in
+    /// another and two coincident: the vector pass with its masked pairs
+    /// gives the pair-by-pair sum to rounding (sums of ~10² terms of one
+    /// sign: 1e-13 relative).
+    #[test]
+    fn coarse_matrix_equals_the_pair_by_pair_sum() {
+        let mut state = 7u64;
+        let mut next = || {
+            state = state
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let mut spheres: Vec<([f64; 3], f64)> = (0..150)
+            .map(|_| ([0, 1, 2].map(|_| 12.0 * next()), 0.5 + 1.5 * next()))
+            .collect();
+        spheres.push(([3.0, 3.0, 3.0], 2.0));
+        spheres.push(([3.2, 3.0, 3.0], 0.5));
+        spheres.push(([8.0, 1.0, 2.0], 1.0));
+        spheres.push(([8.0, 1.0, 2.0], 1.0));
+        let p = Particles::from_spheres(spheres);
+        let params = CoarseParams {
+            spheres_per_group: 5.0,
+            max_groups: 40,
+        };
+        let (group, groups) = grid_groups(&p, &params);
+        let fast = coarse_mobility(&p, &group, groups);
+        let exact = coarse_pair_by_pair(&p, &group, groups);
+        let error = (&fast - &exact).norm_l2() / exact.norm_l2();
+        assert!(error < 1e-13, "{error:e}");
     }
 }
