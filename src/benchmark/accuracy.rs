@@ -189,6 +189,46 @@ pub fn far_field_at_accuracies(
     (direct_seconds, points)
 }
 
+/// The tree against the direct sum at one size: what `far_field = "auto"`
+/// weighs.
+#[derive(Clone, Debug)]
+pub struct CrossoverPoint {
+    pub n: usize,
+    /// One direct product, the operator's set-up included.
+    pub direct_seconds: f64,
+    /// Per asked accuracy: the accuracy control (with its build) plus one
+    /// product.
+    pub tree_seconds: Vec<f64>,
+}
+
+/// The tree at every asked accuracy and the direct sum on clouds of every
+/// size of `sizes` (3N, settling loads).
+pub fn tree_against_direct(sizes: &[usize], accuracies: &[f64]) -> Vec<CrossoverPoint> {
+    sizes
+        .iter()
+        .map(|&n| {
+            let p = cloud(n, TREE_FRACTION, 1).particles;
+            let v = settling_loads(n);
+            let (_, direct_seconds) =
+                timed(|| product(&DirectMobility::new(&p, Blocks::Translation), &v));
+            let tree_seconds = accuracies
+                .iter()
+                .map(|&accuracy| {
+                    let ((tree, _), control) = timed(|| {
+                        tree_for_accuracy(&p, Blocks::Translation, accuracy, &[&v], String::new())
+                    });
+                    control + product(&tree, &v).1
+                })
+                .collect();
+            CrossoverPoint {
+                n,
+                direct_seconds,
+                tree_seconds,
+            }
+        })
+        .collect()
+}
+
 /// One GMRES tolerance on the resistance problem.
 #[derive(Clone, Debug)]
 pub struct TolerancePoint {

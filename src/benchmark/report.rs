@@ -3,8 +3,8 @@
 //! `--quick` for a smoke run).
 
 use super::accuracy::{
-    AccuracyPoint, TreePoint, TreeScale, far_field_at_accuracies, gmres_tolerance, tree_pareto,
-    tree_resistance, tree_scaling,
+    AccuracyPoint, TreePoint, TreeScale, far_field_at_accuracies, gmres_tolerance,
+    tree_against_direct, tree_pareto, tree_resistance, tree_scaling,
 };
 use super::hard::{cluster_row, resistance_rows, stokes_rows};
 use super::resistance::{
@@ -15,7 +15,7 @@ use super::{Machine, python};
 use crate::plot::{LinePlot, Series};
 use plotters::prelude::SeriesLabelPosition;
 use sediment::error::Error;
-use sediment::operator::Blocks;
+use sediment::operator::{Blocks, far_field};
 use sediment::validation::power_fit;
 use std::fmt::Write as _;
 use std::path::Path;
@@ -54,6 +54,9 @@ pub struct Sets {
     pub pareto_sizes: Vec<usize>,
     pub orders: Vec<u8>,
     pub thetas: Vec<f64>,
+    /// Where the tree overtakes the direct sum: sizes and asked accuracies.
+    pub crossover_sizes: Vec<usize>,
+    pub crossover_accuracies: Vec<f64>,
     /// Tree at the accuracy control's θ: sizes, and the largest with the
     /// direct sum for the true error.
     pub tree_sizes: Vec<usize>,
@@ -90,8 +93,10 @@ impl Sets {
             accuracy_n: 100_000,
             accuracies: vec![1e-2, 1e-3, 1e-4, 1e-5, 1e-6, 1e-8, 1e-10],
             pareto_sizes: vec![100_000],
-            orders: vec![2, 4, 6, 8, 10],
+            orders: vec![2, 4, 6, 8, 10, 14],
             thetas: vec![0.4, 0.5, 0.6, 0.7],
+            crossover_sizes: vec![2_000, 4_000, 8_000, 16_000, 32_000, 64_000],
+            crossover_accuracies: vec![1e-2, 1e-3, 1e-4, 1e-5, 1e-6, 1e-8],
             tree_sizes: vec![1_000, 10_000, 100_000, 1_000_000, 10_000_000],
             tree_direct_up_to: 100_000,
             runs: vec![(1_000, 0.5), (10_000, 0.1), (100_000, 0.05)],
@@ -124,6 +129,8 @@ impl Sets {
             pareto_sizes: vec![10_000],
             orders: vec![2, 4],
             thetas: vec![0.5, 0.7],
+            crossover_sizes: vec![1_000, 4_000],
+            crossover_accuracies: vec![1e-3],
             tree_sizes: vec![1_000, 10_000],
             tree_direct_up_to: 10_000,
             runs: vec![(200, 0.5), (1_000, 0.1)],
@@ -599,6 +606,40 @@ fn asked_accuracy_table(r: &mut Report, sets: &Sets, blocks: Blocks) -> Vec<Accu
     points
 }
 
+/// Where the tree overtakes the direct sum, by asked accuracy: the
+/// measurement behind `far_field = "auto"`.
+fn crossover_section(r: &mut Report, sets: &Sets) {
+    r.section("Where the tree overtakes the direct sum");
+    let points = tree_against_direct(&sets.crossover_sizes, &sets.crossover_accuracies);
+    r.text(&format!(
+        "Clouds of unit spheres at volume fraction {:.0}%, translation (3N), \
+         settling loads: the direct sum's time for one product (operator set-up \
+         included) over the tree's (accuracy control with its build, plus one \
+         product), by asked accuracy; above 1 the tree is faster. `auto takes the \
+         tree from` is the size `far_field = \"auto\"` uses \
+         (src/operator/far_field.rs).",
+        super::accuracy::TREE_FRACTION * 100.0
+    ));
+    let mut header = vec!["asked".to_string(), "auto takes the tree from".to_string()];
+    header.extend(points.iter().map(|p| format!("N = {}", p.n)));
+    let table: Vec<Vec<String>> = sets
+        .crossover_accuracies
+        .iter()
+        .enumerate()
+        .map(|(k, &accuracy)| {
+            let mut row = vec![sci(accuracy), far_field::tree_from(accuracy).to_string()];
+            row.extend(
+                points
+                    .iter()
+                    .map(|p| format!("{:.2}", p.direct_seconds / p.tree_seconds[k])),
+            );
+            row
+        })
+        .collect();
+    let header: Vec<&str> = header.iter().map(String::as_str).collect();
+    r.table(&header, &table);
+}
+
 /// The tree and GMRES-tolerance sections; returns the tree-scaling rows
 /// and the tree at asked accuracies (the FMM3D comparison sets them beside
 /// FMM3D's).
@@ -607,6 +648,7 @@ fn accuracy_section(
     sets: &Sets,
 ) -> Result<(Vec<TreeScale>, Vec<AccuracyPoint>), Error> {
     let at_accuracy = asked_accuracy_section(r, sets);
+    crossover_section(r, sets);
     r.section("Speed against error: the far-field tree");
     r.text(&format!(
         "Clouds of unit spheres at random in a ball at volume fraction {:.0}%, \
@@ -680,7 +722,7 @@ fn accuracy_section(
     }
     r.text(
         "At a fixed θ the error falls about as θ^(p+1) with the order p, and the \
-         time grows as the conversions' C(p + 6, 6) terms; the accuracy control \
+         time grows as the conversions' Σ_d (2d + 1)(p − d + 1)² terms; the accuracy control \
          (`[solver] accuracy`) takes the widest θ that reaches the asked accuracy \
          at a moderate order (docs/MODEL.md §8). At accuracy 1e-3 from 10³ \
          spheres up:",

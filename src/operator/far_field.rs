@@ -12,23 +12,22 @@ use crate::solver::LinearOperator;
 use serde::Serialize;
 
 /// `far_field = "auto"` takes the tree from this many spheres on, by asked
-/// accuracy: where the tree (build, accuracy control and one product) is
-/// faster than one exact product. Measured with 2 threads on clouds at
-/// volume fraction 5% with pseudo-random loads, translation (3N; with
-/// rotation the tree wins at about two thirds of these sizes): the
-/// crossing lies near 7·10³ at 1e-2, 1.5·10⁴ at 1e-3, 2.8·10⁴ at 1e-4 and
-/// 10⁵ at 1e-6 (AMD EPYC, 2 threads, 2026-12-17, by a scan over
-/// N = 5·10³ … 10⁵ that is not committed; docs/PERFORMANCE.md's tree
-/// scaling table at 1e-3, same machine, agrees: speed-up 1.3 at 10⁴).
-/// Below 1e-6 the sizes are extrapolated from the tree's cost growing as
-/// p⁶.
-const TREE_FROM: [(f64, usize); 6] = [
-    (1e-2, 8_000),
-    (1e-3, 15_000),
-    (1e-4, 30_000),
-    (1e-5, 50_000),
-    (1e-6, 100_000),
-    (0.0, 300_000),
+/// accuracy: where the tree (accuracy control with its build, and one
+/// product) is faster than one exact product. Measured with 2 threads on
+/// clouds at volume fraction 5% with settling loads, translation (3N): the
+/// ratio crosses 1 near 5.5·10³ at 1e-2, 7·10³ at 1e-3, 10⁴ at 1e-4,
+/// 1.6·10⁴ at 1e-5, 2.1·10⁴ at 1e-6 and 5.5·10⁴ at 1e-8 (AMD EPYC,
+/// 2 threads, 2026-12-17); `sediment bench` measures the same ratios in its
+/// section "Where the tree overtakes the direct sum". Below 1e-8 the size
+/// is extrapolated.
+const TREE_FROM: [(f64, usize); 7] = [
+    (1e-2, 6_000),
+    (1e-3, 8_000),
+    (1e-4, 10_000),
+    (1e-5, 16_000),
+    (1e-6, 25_000),
+    (1e-8, 60_000),
+    (0.0, 150_000),
 ];
 
 /// The size from which `far_field = "auto"` takes the tree at `accuracy`.
