@@ -355,13 +355,14 @@ impl Plan {
         }
     }
 
-    /// `hᵐ/m!` for every `m`, into `out` (length [`Self::len`]).
+    /// `hᵐ/m!` for every `m`, into `out` (length [`Self::len`]), lane by
+    /// lane.
     #[inline(always)]
-    pub(super) fn monomials(&self, h: [f64; 3], out: &mut [f64]) {
-        out[0] = 1.0;
+    pub(super) fn monomials<T: Real>(&self, h: [T; 3], out: &mut [T]) {
+        out[0] = T::splat(1.0);
         for k in 1..out.len() {
             let (prev, axis, inv) = self.monomial_step[k];
-            out[k] = out[prev as usize] * h[axis as usize] * inv;
+            out[k] = out[prev as usize] * h[axis as usize] * T::splat(inv);
         }
     }
 
@@ -566,34 +567,43 @@ impl Plan {
         }
     }
 
-    /// The local expansion `local` at `z` from its centre: the value, the
-    /// gradient and the second derivatives (packed as [`PAIRS`]) of every
-    /// channel. `scratch` holds [`Self::len`] values.
+    /// The local expansion `local` at [`WIDTH`] points `z` from its centre,
+    /// one per lane: the value, the gradient and the second derivatives
+    /// (packed as [`PAIRS`]) of the channels `0 .. C`. `scratch` holds
+    /// [`Self::len`] values.
     #[inline(always)]
-    pub(super) fn l2p<V: Vector>(
+    pub(super) fn l2p<V: Vector, const C: usize>(
         &self,
-        z: [f64; 3],
+        z: [V; 3],
         local: &[Lanes],
-        scratch: &mut [f64],
-    ) -> Evaluation<V> {
+        scratch: &mut [V],
+    ) -> Evaluation<V, C> {
         self.monomials(z, scratch);
         // Plain loops, no closures: this must inline into the caller compiled
         // with the vector instructions.
         let zero = V::splat(0.0);
-        let mut value = zero;
+        let mut value = [zero; C];
         for (l, &w) in local.iter().zip(scratch.iter()) {
-            value = V::splat(w).mul_add(V::load(l), value);
-        }
-        let mut gradient = [zero; 3];
-        for (g, plus) in gradient.iter_mut().zip(&self.plus_one) {
-            for (&k, &w) in plus.iter().zip(scratch.iter()) {
-                *g = V::splat(w).mul_add(V::load(&local[k as usize]), *g);
+            for c in 0..C {
+                value[c] = w.mul_add(V::splat(l[c]), value[c]);
             }
         }
-        let mut second = [zero; 6];
+        let mut gradient = [[zero; C]; 3];
+        for (g, plus) in gradient.iter_mut().zip(&self.plus_one) {
+            for (&k, &w) in plus.iter().zip(scratch.iter()) {
+                let l = &local[k as usize];
+                for c in 0..C {
+                    g[c] = w.mul_add(V::splat(l[c]), g[c]);
+                }
+            }
+        }
+        let mut second = [[zero; C]; 6];
         for (h, plus) in second.iter_mut().zip(&self.plus_two) {
             for (&k, &w) in plus.iter().zip(scratch.iter()) {
-                *h = V::splat(w).mul_add(V::load(&local[k as usize]), *h);
+                let l = &local[k as usize];
+                for c in 0..C {
+                    h[c] = w.mul_add(V::splat(l[c]), h[c]);
+                }
             }
         }
         Evaluation {
@@ -626,13 +636,15 @@ impl<V: Vector, const C: usize> Conversions<V, C> {
     }
 }
 
-/// A local expansion evaluated at a point, every channel in its lane.
+/// A local expansion evaluated at [`WIDTH`] points, one per lane: channel
+/// `c` of the value, of the gradient's component `a` and of the second
+/// derivative `ab` are `value[c]`, `gradient[a][c]`, `second[ab][c]`.
 #[derive(Clone, Copy, Debug)]
-pub(super) struct Evaluation<V> {
-    pub(super) value: V,
-    pub(super) gradient: [V; 3],
+pub(super) struct Evaluation<V, const C: usize> {
+    pub(super) value: [V; C],
+    pub(super) gradient: [[V; C]; 3],
     /// `∂_a ∂_b` for the pairs of [`PAIRS`].
-    pub(super) second: [V; 6],
+    pub(super) second: [[V; C]; 6],
 }
 
 #[cfg(test)]
@@ -760,6 +772,19 @@ mod tests {
         local
     }
 
+    /// The local expansion `local` at `z` (in every lane): value, gradient
+    /// and second derivatives of every channel.
+    fn evaluated(plan: &Plan, local: &[Lanes], z: [f64; 3]) -> (Lanes, [Lanes; 3], [Lanes; 6]) {
+        let mut scratch = vec![Portable::splat(0.0); plan.len()];
+        let e = plan.l2p::<Portable, WIDTH>(z.map(Portable::splat), local, &mut scratch);
+        let first_lane = |channels: &[Portable; WIDTH]| channels.map(|c| c.store()[0]);
+        (
+            first_lane(&e.value),
+            e.gradient.each_ref().map(first_lane),
+            e.second.each_ref().map(first_lane),
+        )
+    }
+
     /// The multipole's potential at `x` directly: `Σ_m M_m D_m(x − c)`.
     fn multipole_value(plan: &Plan, m: &[Lanes], centre: [f64; 3], x: [f64; 3]) -> Lanes {
         let mut d = vec![0.0; plan.len()];
@@ -842,20 +867,19 @@ mod tests {
         let plan = Plan::new(ORDER);
         let (cs, ct) = ([0.0, 0.0, 0.0], [4.0, 3.0, -2.0]);
         let src = sources(cs, 1.0);
-        let mut scratch = vec![0.0; plan.len()];
         let r = [0, 1, 2].map(|k| ct[k] - cs[k]);
         let local = converted(&plan, r, &multipole(&plan, &src, cs));
         let z = [0.4, -0.3, 0.5];
         let x = [0, 1, 2].map(|k| ct[k] + z[k]);
-        let e = plan.l2p::<Portable>(z, &local, &mut scratch);
+        let (value, gradient, second) = evaluated(&plan, &local, z);
         let (v, g, h) = exact(&src, x);
-        assert!(relative(&e.value.store(), &v) < 1e-7);
-        for (a, (approx, exact)) in e.gradient.iter().zip(&g).enumerate() {
-            let err = relative(&approx.store(), exact);
+        assert!(relative(&value, &v) < 1e-7);
+        for (a, (approx, exact)) in gradient.iter().zip(&g).enumerate() {
+            let err = relative(approx, exact);
             assert!(err < 1e-6, "gradient {a}: {err:e}");
         }
-        for (ab, (approx, exact)) in e.second.iter().zip(&h).enumerate() {
-            let err = relative(&approx.store(), exact);
+        for (ab, (approx, exact)) in second.iter().zip(&h).enumerate() {
+            let err = relative(approx, exact);
             assert!(err < 1e-5, "second derivative {ab}: {err:e}");
         }
     }
@@ -874,11 +898,11 @@ mod tests {
         plan.complete(&mut child);
         let z = [0.2, -0.3, 0.1];
         let x = [0, 1, 2].map(|k| ct[k] + h[k] + z[k]);
-        let e = plan.l2p::<Portable>(z, &child, &mut scratch);
+        let (value, gradient, _) = evaluated(&plan, &child, z);
         let (v, g, _) = exact(&src, x);
-        assert!(relative(&e.value.store(), &v) < 1e-7);
-        for (approx, exact) in e.gradient.iter().zip(&g) {
-            assert!(relative(&approx.store(), exact) < 1e-6);
+        assert!(relative(&value, &v) < 1e-7);
+        for (approx, exact) in gradient.iter().zip(&g) {
+            assert!(relative(approx, exact) < 1e-6);
         }
     }
 
@@ -898,12 +922,8 @@ mod tests {
             .iter()
             .map(|&p| {
                 let plan = Plan::new(p);
-                let mut scratch = vec![0.0; plan.len()];
                 let local = converted(&plan, ct, &multipole(&plan, &src, cs));
-                relative(
-                    &plan.l2p::<Portable>(z, &local, &mut scratch).value.store(),
-                    &v,
-                )
+                relative(&evaluated(&plan, &local, z).0, &v)
             })
             .collect();
         for w in errors.windows(2) {

@@ -101,46 +101,45 @@ pub(super) fn shift_psi_lanes<V: Vector, const C: usize>(coeffs: &mut [[V; C]], 
     }
 }
 
-/// The velocity and angular velocity at `z` from the centre of a local
-/// expansion evaluated there as `e`, of a target of radius `a`.
+/// The velocities and angular velocities at [`WIDTH`] points `z` from the
+/// centre of a local expansion evaluated there as `e` (one point per lane),
+/// of targets of radii `a`; the angular velocities (zero) and the rotlets
+/// only with rotation, `C = channels(true)`.
+///
+/// [`WIDTH`]: crate::simd::WIDTH
 #[inline(always)]
-pub(super) fn velocities<V: Vector>(
-    e: &Evaluation<V>,
-    z: [f64; 3],
-    a: f64,
-    rotation: bool,
-) -> ([f64; 3], [f64; 3]) {
-    let value = e.value.store();
-    let mut g = [[0.0; WIDTH]; 3];
-    for (out, v) in g.iter_mut().zip(&e.gradient) {
-        *out = v.store();
-    }
-    let mut s = [[0.0; WIDTH]; 6];
-    for (out, v) in s.iter_mut().zip(&e.second) {
-        *out = v.store();
-    }
-    // ∂_a ∂_b of channel `c`, from the packed symmetric pairs.
-    let second = |a: usize, b: usize, c: usize| s[PACKED[a][b]][c];
-    let mut u = [0.0; 3];
-    let mut w = [0.0; 3];
+pub(super) fn velocities<V: Vector, const C: usize>(
+    e: &Evaluation<V, C>,
+    z: [V; 3],
+    a: V,
+) -> ([V; 3], [V; 3]) {
+    // Plain loops, no closures: this must inline into the caller compiled
+    // with the vector instructions.
+    let g = &e.gradient;
+    let s = &e.second;
+    let zero = V::splat(0.0);
+    let (mut u, mut w) = ([zero; 3], [zero; 3]);
+    let size = V::splat(0.25) * a * a;
     for i in 0..3 {
-        let stretch: f64 = (0..3).map(|b| z[b] * g[i][PHI + b]).sum();
-        let div_grad_phi: f64 = (0..3).map(|b| second(i, b, PHI + b)).sum();
-        u[i] = 0.75 * (value[PHI + i] - stretch + g[i][PSI]) - 0.25 * a * a * div_grad_phi;
+        let mut stretch = zero;
+        let mut div_grad_phi = zero;
+        for b in 0..3 {
+            stretch = z[b].mul_add(g[i][PHI + b], stretch);
+            div_grad_phi = div_grad_phi + s[PACKED[i][b]][PHI + b];
+        }
+        u[i] = V::splat(0.75) * (e.value[PHI + i] - stretch + g[i][PSI]) - size * div_grad_phi;
     }
-    if rotation {
-        let curl = |c: usize| {
-            [
-                g[1][c + 2] - g[2][c + 1],
-                g[2][c] - g[0][c + 2],
-                g[0][c + 1] - g[1][c],
-            ]
-        };
-        let (curl_tau, curl_phi) = (curl(TAU), curl(PHI));
+    if C == channels(true) {
         for i in 0..3 {
-            let div_grad_tau: f64 = (0..3).map(|b| second(i, b, TAU + b)).sum();
-            u[i] += 0.75 * curl_tau[i];
-            w[i] = 0.75 * curl_phi[i] + 0.375 * div_grad_tau;
+            let (j, k) = ((i + 1) % 3, (i + 2) % 3);
+            let curl_tau = g[j][TAU + k] - g[k][TAU + j];
+            let curl_phi = g[j][PHI + k] - g[k][PHI + j];
+            let mut div_grad_tau = zero;
+            for b in 0..3 {
+                div_grad_tau = div_grad_tau + s[PACKED[i][b]][TAU + b];
+            }
+            u[i] = V::splat(0.75).mul_add(curl_tau, u[i]);
+            w[i] = V::splat(0.75) * curl_phi + V::splat(0.375) * div_grad_tau;
         }
     }
     (u, w)

@@ -442,8 +442,6 @@ fn leaf_sums_blocks<V: Vector, const ROTATION: bool>(
     let node = &tree.nodes[k];
     let (ns, ne) = s.lists.near_ranges[k];
     let zero = V::splat(0.0);
-    let local = &locals[k * plan.len()..(k + 1) * plan.len()];
-    let mut scratch = vec![0.0; plan.len()];
     // Plain loops, no closures: everything here must inline into the
     // vector-feature caller to be compiled with its instructions.
     let mut out = Vec::with_capacity(node.end - node.start);
@@ -470,16 +468,57 @@ fn leaf_sums_blocks<V: Vector, const ROTATION: bool>(
         let mut u = [acc.u[0].sum(), acc.u[1].sum(), acc.u[2].sum()];
         let mut w = [acc.w[0].sum(), acc.w[1].sum(), acc.w[2].sum()];
         tree.add_overlaps_and_self(i, load, &mut u, &mut w);
-        if s.has_local[k] {
-            let z = sub(xi, node.centre);
-            let e = plan.l2p::<V>(z, local, &mut scratch);
-            let (uf, wf) = channels::velocities(&e, z, ai, ROTATION);
-            add_scaled(&mut u, 1.0, uf);
-            add_scaled(&mut w, 1.0, wf);
-        }
         out.push((u, w));
     }
+    if s.has_local[k] {
+        let local = &locals[k * plan.len()..(k + 1) * plan.len()];
+        if ROTATION {
+            add_local_expansion::<V, { channels::channels(true) }>(tree, k, local, &mut out);
+        } else {
+            add_local_expansion::<V, { channels::channels(false) }>(tree, k, local, &mut out);
+        }
+    }
     out
+}
+
+/// Adds the velocities from the local expansion `local` of leaf cell `k`
+/// (L2P) to `out`, the sums of its targets: [`WIDTH`] targets at a time,
+/// one per vector lane, `C` potentials.
+#[inline(always)]
+fn add_local_expansion<V: Vector, const C: usize>(
+    tree: &TreeMobility,
+    k: usize,
+    local: &[Lanes],
+    out: &mut [Sums],
+) {
+    let node = &tree.nodes[k];
+    let mut scratch = vec![V::splat(0.0); tree.plan.len()];
+    for first in (node.start..node.end).step_by(WIDTH) {
+        let last = (first + WIDTH).min(node.end);
+        // Lanes past the leaf's end evaluate at the centre, radius 0, and
+        // are dropped.
+        let mut z = [[0.0; WIDTH]; 3];
+        let mut a = [0.0; WIDTH];
+        for (lane, i) in (first..last).enumerate() {
+            for (zc, (x, centre)) in z.iter_mut().zip(tree.x[i].iter().zip(&node.centre)) {
+                zc[lane] = x - centre;
+            }
+            a[lane] = tree.a[i];
+        }
+        let z = [V::load(&z[0]), V::load(&z[1]), V::load(&z[2])];
+        let e = tree.plan.l2p::<V, C>(z, local, &mut scratch);
+        let (u, w) = channels::velocities(&e, z, V::load(&a));
+        let (u, w) = (u.map(V::store), w.map(V::store));
+        for (lane, sums) in out[first - node.start..last - node.start]
+            .iter_mut()
+            .enumerate()
+        {
+            for c in 0..3 {
+                sums.0[c] += u[c][lane];
+                sums.1[c] += w[c][lane];
+            }
+        }
+    }
 }
 
 dispatched! {
