@@ -24,7 +24,7 @@
 //! The stages are modules of their own: `octree` (cells, Morton order and
 //! the traversal that makes the interaction lists; no physics),
 //! `cartesian` (Laplace expansions of any order, no physics), `channels`
-//! (the RPY far field as eight Laplace potentials) and `evaluate` (a
+//! (the RPY far field as four or seven Laplace potentials) and `evaluate` (a
 //! product), so that one stage can be replaced without touching the others.
 
 mod cartesian;
@@ -253,7 +253,7 @@ pub struct TreeCounts {
     /// Pairs summed one by one in the near field (including each target
     /// with itself, which the vector loop masks).
     pub near_pairs: usize,
-    /// Coefficients of one expansion (eight potentials each).
+    /// Coefficients of one expansion (each holding every potential).
     pub coefficients: usize,
     /// Multiply-adds of one conversion as executed: the pairs of reduced
     /// multi-indices `(n, m)` with `|n| + |m| ≤ p`, `n₃, m₃ ≤ 1`, the `n`
