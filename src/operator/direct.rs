@@ -24,11 +24,11 @@ use std::sync::Mutex;
 
 /// Targets per parallel task: enough work per task to hide scheduling, and
 /// the number of times each run of sources is reused from cache.
-const TARGETS_PER_TASK: usize = 16;
+pub(super) const TARGETS_PER_TASK: usize = 16;
 
 /// Source blocks per cache run: 128 blocks of 4 sources are 20 KiB of
 /// positions and 24 KiB of loads, inside a 32–48 KiB L1 data cache.
-const SOURCES_PER_RUN: usize = 128;
+pub(super) const SOURCES_PER_RUN: usize = 128;
 
 /// Padding sources sit this far away, with zero force and radius, so their
 /// contribution is an exact zero.

@@ -11,7 +11,10 @@ use super::octree::{add_scaled, sub};
 use super::{Prepared, Sums, TreeMobility};
 use crate::kernel::{self, self_rotation, self_translation};
 use crate::neighbors::OverlapLists;
-use crate::operator::direct::{Accumulator, FAR_AWAY, LoadBlock, SourceBlock, Target, accumulate};
+use crate::operator::direct::{
+    Accumulator, FAR_AWAY, LoadBlock, SOURCES_PER_RUN, SourceBlock, TARGETS_PER_TASK, Target,
+    accumulate,
+};
 use crate::particles::Particles;
 use crate::simd::{Vector, WIDTH, dispatched};
 use crate::solver::LinearOperator;
@@ -239,12 +242,10 @@ impl TreeMobility {
         for (i, &k) in self.structure.order.iter().enumerate() {
             sorted[k] = i;
         }
-        targets
-            .par_iter()
-            .map(|&k| {
-                let (u, w) = exact_sums(self, sorted[k], &load);
-                [u[0], u[1], u[2], w[0], w[1], w[2]]
-            })
+        let sorted: Vec<usize> = targets.iter().map(|&k| sorted[k]).collect();
+        sorted
+            .par_chunks(TARGETS_PER_TASK)
+            .flat_map_iter(|chunk| exact_sums(self, chunk, &load))
             .collect()
     }
 
@@ -522,32 +523,67 @@ fn add_local_expansion<V: Vector, const C: usize>(
 }
 
 dispatched! {
-    /// The exact sums of sorted target `i` over every source.
-    fn exact_sums => exact_sums_with(tree: &TreeMobility, i: usize, load: &Prepared) -> Sums
+    /// The exact sums of the sorted targets `targets` over every source.
+    fn exact_sums => exact_sums_with(tree: &TreeMobility, targets: &[usize], load: &Prepared) -> Vec<[f64; 6]>
 }
 
 #[inline(always)]
-fn exact_sums_with<V: Vector>(tree: &TreeMobility, i: usize, load: &Prepared) -> Sums {
-    let (xi, ai) = (tree.x[i], tree.a[i]);
-    let target = Target {
-        x: [V::splat(xi[0]), V::splat(xi[1]), V::splat(xi[2])],
-        a: V::splat(ai),
-        a2: V::splat(ai * ai),
-    };
-    let zero = V::splat(0.0);
-    let mut acc = Accumulator {
-        u: [zero; 3],
-        w: [zero; 3],
-    };
+fn exact_sums_with<V: Vector>(
+    tree: &TreeMobility,
+    targets: &[usize],
+    load: &Prepared,
+) -> Vec<[f64; 6]> {
     if tree.blocks.rotation() {
-        accumulate::<V, true>(&tree.source_blocks, &load.loads, &target, &mut acc);
+        exact_sums_blocks::<V, true>(tree, targets, load)
     } else {
-        accumulate::<V, false>(&tree.source_blocks, &load.loads, &target, &mut acc);
+        exact_sums_blocks::<V, false>(tree, targets, load)
     }
-    let mut u = [acc.u[0].sum(), acc.u[1].sum(), acc.u[2].sum()];
-    let mut w = [acc.w[0].sum(), acc.w[1].sum(), acc.w[2].sum()];
-    tree.add_overlaps_and_self(i, load, &mut u, &mut w);
-    (u, w)
+}
+
+/// [`exact_sums`]: the sources in runs of [`SOURCES_PER_RUN`] blocks, each
+/// run reused by every target while it sits in the L1 cache (each target's
+/// sum still runs over the sources in order), then the overlapping pairs
+/// and self terms.
+#[inline(always)]
+fn exact_sums_blocks<V: Vector, const ROTATION: bool>(
+    tree: &TreeMobility,
+    targets: &[usize],
+    load: &Prepared,
+) -> Vec<[f64; 6]> {
+    // Plain loops, no closures: everything here must inline into the
+    // vector-feature caller to be compiled with its instructions.
+    let zero = V::splat(0.0);
+    let mut points = Vec::with_capacity(targets.len());
+    let mut acc = Vec::with_capacity(targets.len());
+    for &i in targets {
+        let (xi, ai) = (tree.x[i], tree.a[i]);
+        points.push(Target {
+            x: [V::splat(xi[0]), V::splat(xi[1]), V::splat(xi[2])],
+            a: V::splat(ai),
+            a2: V::splat(ai * ai),
+        });
+        acc.push(Accumulator {
+            u: [zero; 3],
+            w: [zero; 3],
+        });
+    }
+    let runs = tree
+        .source_blocks
+        .chunks(SOURCES_PER_RUN)
+        .zip(load.loads.chunks(SOURCES_PER_RUN));
+    for (sources, loads) in runs {
+        for (target, sums) in points.iter().zip(acc.iter_mut()) {
+            accumulate::<V, ROTATION>(sources, loads, target, sums);
+        }
+    }
+    let mut out = Vec::with_capacity(targets.len());
+    for (&i, sums) in targets.iter().zip(&acc) {
+        let mut u = [sums.u[0].sum(), sums.u[1].sum(), sums.u[2].sum()];
+        let mut w = [sums.w[0].sum(), sums.w[1].sum(), sums.w[2].sum()];
+        tree.add_overlaps_and_self(i, load, &mut u, &mut w);
+        out.push([u[0], u[1], u[2], w[0], w[1], w[2]]);
+    }
+    out
 }
 
 /// The overlapping pairs of the sorted spheres.
