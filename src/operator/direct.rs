@@ -28,7 +28,7 @@ pub(super) const TARGETS_PER_TASK: usize = 16;
 
 /// Source blocks per cache run: 128 blocks of 4 sources are 20 KiB of
 /// positions and 24 KiB of loads, inside a 32–48 KiB L1 data cache.
-pub(super) const SOURCES_PER_RUN: usize = 128;
+const SOURCES_PER_RUN: usize = 128;
 
 /// Padding sources sit this far away, with zero force and radius, so their
 /// contribution is an exact zero.
@@ -136,12 +136,64 @@ pub(super) struct Accumulator<V> {
     pub(super) w: [V; 3],
 }
 
+impl<V: Vector> Accumulator<V> {
+    /// Nothing summed yet.
+    #[inline(always)]
+    pub(super) fn zero() -> Self {
+        let zero = V::splat(0.0);
+        Self {
+            u: [zero; 3],
+            w: [zero; 3],
+        }
+    }
+
+    /// The lanes summed: the velocity and the angular velocity.
+    #[inline(always)]
+    pub(super) fn sums(&self) -> ([f64; 3], [f64; 3]) {
+        (self.u.map(V::sum), self.w.map(V::sum))
+    }
+}
+
 /// A target as the vector loop sees it: its position and radius in every lane.
 #[derive(Clone, Copy)]
 pub(super) struct Target<V> {
     pub(super) x: [V; 3],
     pub(super) a: V,
     pub(super) a2: V,
+}
+
+impl<V: Real> Target<V> {
+    /// The sphere at `x` of radius `a`, in every lane.
+    #[inline(always)]
+    pub(super) fn at(x: [f64; 3], a: f64) -> Self {
+        Self {
+            x: x.map(V::splat),
+            a: V::splat(a),
+            a2: V::splat(a * a),
+        }
+    }
+}
+
+/// [`accumulate`] of all `sources` for every target of `targets` into its
+/// entry of `acc`, the sources in runs of [`SOURCES_PER_RUN`] blocks, each
+/// run reused by every target while it sits in the L1 cache (a whole
+/// cloud's sources do not fit in cache from 10⁴ spheres on). Every lane
+/// still adds its sources in order, so the tiling changes no result.
+#[inline(always)]
+pub(super) fn accumulate_in_runs<V: Vector, const ROTATION: bool>(
+    sources: &[SourceBlock],
+    loads: &[LoadBlock],
+    targets: &[Target<V>],
+    acc: &mut [Accumulator<V>],
+) {
+    for (sources, loads) in sources
+        .chunks(SOURCES_PER_RUN)
+        .zip(loads.chunks(SOURCES_PER_RUN))
+    {
+        for (t, a) in targets.iter().zip(acc.iter_mut()) {
+            accumulate::<V, ROTATION>(sources, loads, t, a);
+        }
+    }
 }
 
 /// Adds the far-form contributions of a run of sources to one target,
@@ -234,40 +286,17 @@ fn targets<V: Vector, const ROTATION: bool>(
     let n = p.len();
     let count = u.len() / 3;
     debug_assert!(count <= TARGETS_PER_TASK);
-    let zero = V::splat(0.0);
-    let mut acc = [Accumulator {
-        u: [zero; 3],
-        w: [zero; 3],
-    }; TARGETS_PER_TASK];
-    let mut tgt = [Target {
-        x: [zero; 3],
-        a: zero,
-        a2: zero,
-    }; TARGETS_PER_TASK];
+    let mut acc = [Accumulator::zero(); TARGETS_PER_TASK];
+    let mut tgt = [Target::at([0.0; 3], 0.0); TARGETS_PER_TASK];
     for (k, t) in tgt.iter_mut().enumerate().take(count) {
         let i = first + k;
-        let a = p.radius[i];
-        *t = Target {
-            x: [V::splat(p.x[i]), V::splat(p.y[i]), V::splat(p.z[i])],
-            a: V::splat(a),
-            a2: V::splat(a * a),
-        };
+        *t = Target::at([p.x[i], p.y[i], p.z[i]], p.radius[i]);
     }
-    for (sources, loads) in op
-        .sources
-        .chunks(SOURCES_PER_RUN)
-        .zip(loads.chunks(SOURCES_PER_RUN))
-    {
-        for (t, a) in tgt.iter().zip(acc.iter_mut()).take(count) {
-            accumulate::<V, ROTATION>(sources, loads, t, a);
-        }
-    }
+    accumulate_in_runs::<V, ROTATION>(&op.sources, loads, &tgt[..count], &mut acc[..count]);
     for (k, (u_i, a)) in u.chunks_exact_mut(3).zip(&acc).enumerate() {
         let i = first + k;
-        let mut sums = TargetSums {
-            u: a.u.map(V::sum),
-            w: a.w.map(V::sum),
-        };
+        let (far_u, far_w) = a.sums();
+        let mut sums = TargetSums { u: far_u, w: far_w };
         add_overlapping::<ROTATION>(p, op.overlaps.partners(i), input, i, &mut sums);
         let radius = p.radius[i];
         for c in 0..3 {

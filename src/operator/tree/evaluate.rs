@@ -12,8 +12,8 @@ use super::{Prepared, Sums, TreeMobility};
 use crate::kernel::{self, self_rotation, self_translation};
 use crate::neighbors::OverlapLists;
 use crate::operator::direct::{
-    Accumulator, FAR_AWAY, LoadBlock, SOURCES_PER_RUN, SourceBlock, TARGETS_PER_TASK, Target,
-    accumulate,
+    Accumulator, FAR_AWAY, LoadBlock, SourceBlock, TARGETS_PER_TASK, Target, accumulate,
+    accumulate_in_runs,
 };
 use crate::particles::Particles;
 use crate::simd::{Vector, WIDTH, dispatched};
@@ -442,21 +442,12 @@ fn leaf_sums_blocks<V: Vector, const ROTATION: bool>(
     let k = s.leaves[l];
     let node = &tree.nodes[k];
     let (ns, ne) = s.lists.near_ranges[k];
-    let zero = V::splat(0.0);
     // Plain loops, no closures: everything here must inline into the
     // vector-feature caller to be compiled with its instructions.
     let mut out = Vec::with_capacity(node.end - node.start);
     for i in node.start..node.end {
-        let (xi, ai) = (tree.x[i], tree.a[i]);
-        let target = Target {
-            x: [V::splat(xi[0]), V::splat(xi[1]), V::splat(xi[2])],
-            a: V::splat(ai),
-            a2: V::splat(ai * ai),
-        };
-        let mut acc = Accumulator {
-            u: [zero; 3],
-            w: [zero; 3],
-        };
+        let target = Target::at(tree.x[i], tree.a[i]);
+        let mut acc = Accumulator::zero();
         for &src in &s.lists.near[ns as usize..ne as usize] {
             let (b0, b1) = s.block_ranges[src as usize];
             accumulate::<V, ROTATION>(
@@ -466,8 +457,7 @@ fn leaf_sums_blocks<V: Vector, const ROTATION: bool>(
                 &mut acc,
             );
         }
-        let mut u = [acc.u[0].sum(), acc.u[1].sum(), acc.u[2].sum()];
-        let mut w = [acc.w[0].sum(), acc.w[1].sum(), acc.w[2].sum()];
+        let (mut u, mut w) = acc.sums();
         tree.add_overlaps_and_self(i, load, &mut u, &mut w);
         out.push((u, w));
     }
@@ -540,10 +530,8 @@ fn exact_sums_with<V: Vector>(
     }
 }
 
-/// [`exact_sums`]: the sources in runs of [`SOURCES_PER_RUN`] blocks, each
-/// run reused by every target while it sits in the L1 cache (each target's
-/// sum still runs over the sources in order), then the overlapping pairs
-/// and self terms.
+/// [`exact_sums`]: every source by the direct sum's tiled vector loop,
+/// then the overlapping pairs and self terms.
 #[inline(always)]
 fn exact_sums_blocks<V: Vector, const ROTATION: bool>(
     tree: &TreeMobility,
@@ -552,34 +540,16 @@ fn exact_sums_blocks<V: Vector, const ROTATION: bool>(
 ) -> Vec<[f64; 6]> {
     // Plain loops, no closures: everything here must inline into the
     // vector-feature caller to be compiled with its instructions.
-    let zero = V::splat(0.0);
     let mut points = Vec::with_capacity(targets.len());
     let mut acc = Vec::with_capacity(targets.len());
     for &i in targets {
-        let (xi, ai) = (tree.x[i], tree.a[i]);
-        points.push(Target {
-            x: [V::splat(xi[0]), V::splat(xi[1]), V::splat(xi[2])],
-            a: V::splat(ai),
-            a2: V::splat(ai * ai),
-        });
-        acc.push(Accumulator {
-            u: [zero; 3],
-            w: [zero; 3],
-        });
+        points.push(Target::at(tree.x[i], tree.a[i]));
+        acc.push(Accumulator::zero());
     }
-    let runs = tree
-        .source_blocks
-        .chunks(SOURCES_PER_RUN)
-        .zip(load.loads.chunks(SOURCES_PER_RUN));
-    for (sources, loads) in runs {
-        for (target, sums) in points.iter().zip(acc.iter_mut()) {
-            accumulate::<V, ROTATION>(sources, loads, target, sums);
-        }
-    }
+    accumulate_in_runs::<V, ROTATION>(&tree.source_blocks, &load.loads, &points, &mut acc);
     let mut out = Vec::with_capacity(targets.len());
     for (&i, sums) in targets.iter().zip(&acc) {
-        let mut u = [sums.u[0].sum(), sums.u[1].sum(), sums.u[2].sum()];
-        let mut w = [sums.w[0].sum(), sums.w[1].sum(), sums.w[2].sum()];
+        let (mut u, mut w) = sums.sums();
         tree.add_overlaps_and_self(i, load, &mut u, &mut w);
         out.push([u[0], u[1], u[2], w[0], w[1], w[2]]);
     }
