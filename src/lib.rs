@@ -24,6 +24,7 @@ pub mod output;
 pub mod particles;
 pub mod precondition;
 pub mod problem;
+pub mod resistance;
 pub mod runner;
 pub mod scene;
 pub mod settings;

@@ -3,33 +3,40 @@
 //! * [`self_resistance`]: the inverse self mobility, `a` for force rows and
 //!   `4a³/3` for torque rows. It scales the system exactly as the thesis's T̃
 //!   is scaled (docs/MODEL.md §4), so that every diagonal block is the identity.
-//! * [`TwoLevel`]: the same, plus a coarse correction on the translations of
-//!   small groups of neighbouring spheres. The mobility's large eigenvalues
-//!   belong to smooth, collective force distributions (a group of spheres
-//!   drags the fluid with it: the eigenvalue of a uniform force over a cloud
-//!   of radius R grows like φ (R/a)²), which a diagonal cannot touch and which
-//!   make GMRES's iteration count grow with N. With `Z` the indicator vectors
-//!   of the groups (one per group and direction), `E = Zᵀ M Z` and
+//! * [`TwoLevel`]: the exact inverse mobility of small blocks of
+//!   neighbouring spheres, plus a coarse correction on the translations of
+//!   groups of them. Close pairs give the preconditioned operator its
+//!   smallest eigenvalues (their relative motions have mobilities far
+//!   below the self mobility), which the block inverses `B⁻¹` remove; the
+//!   mobility's large eigenvalues belong to smooth, collective force
+//!   distributions (a group of spheres drags the fluid with it: the
+//!   eigenvalue of a uniform force over a cloud of radius R grows like
+//!   φ (R/a)²), which no local inverse can touch and which make GMRES's
+//!   iteration count grow with N. With `Z` the indicator vectors of the
+//!   groups (one per group and direction), `E = Zᵀ M Z` and
 //!   `Π = Z (ZᵀZ)⁻¹ Zᵀ`,
 //!
 //!   ```text
-//!   P = D (I − Π) + Z E⁻¹ Zᵀ
+//!   P = B⁻¹ (I − Π) + Z E⁻¹ Zᵀ
 //!   ```
 //!
 //!   is exact on the coarse space (`Zᵀ M P Z = Zᵀ Z`, a Galerkin coarse
-//!   solve) and the self-resistance scaling `D` on the rest. Measured on
-//!   random clouds of 1000 spheres at φ = 5%: 58 → 30 GMRES iterations
-//!   (docs/PERFORMANCE_HISTORY.md). `E` costs one pass over all pairs and a Cholesky
-//!   factorisation of size 3 × groups, both once per configuration.
+//!   solve) and the block inverses on the rest. Measured on random clouds
+//!   of 1000 spheres at φ = 5%: 58 → 30 GMRES iterations with diagonal
+//!   blocks (docs/PERFORMANCE_HISTORY.md). `E` costs one vectorised pass
+//!   over all pairs and a Cholesky factorisation of size 3 × groups, the
+//!   blocks a dense Cholesky factorisation each, all once per
+//!   configuration.
 
 use crate::kernel;
 use crate::neighbors::OverlapLists;
-use crate::operator::Blocks;
+use crate::operator::{Blocks, DenseMobility};
 use crate::particles::Particles;
 use crate::simd::{Vector, WIDTH, dispatched};
 use crate::solver::{Diagonal, Preconditioner};
 use faer::linalg::solvers::{Llt, Solve};
 use faer::{Mat, Side};
+use nalgebra::{Cholesky, DMatrix, DVector, Dyn};
 use rayon::prelude::*;
 use std::collections::HashMap;
 
@@ -54,15 +61,25 @@ pub struct CoarseParams {
     /// group gave 42 iterations, 4 gave 34, 3 gave 30 at N = 1000).
     pub spheres_per_group: f64,
     /// Most groups, which bounds the coarse factorisation at (3 × groups)³/3
-    /// flops and `E` at (3 × groups)² doubles. Default 600.
+    /// flops and `E` at (3 × groups)² doubles. Default 1200 (a 3600² matrix,
+    /// 100 MiB, factorised in about 0.3 s with 2 threads): measured at
+    /// 2·10⁴ spheres, φ = 10%, forces to 1e-3 on the tree, 600 groups took
+    /// 33 GMRES iterations and 1200 took 25.
     pub max_groups: usize,
+    /// Aimed-for spheres per local block (cells of a uniform grid, however
+    /// many): the fine part inverts the exact mobility of each block.
+    /// Default 16: measured at 2·10⁴ spheres, φ = 10%, forces to 1e-3 on
+    /// the tree, single spheres (the self resistances) took 38 GMRES
+    /// iterations, blocks of 16 took 33, of 32 no fewer.
+    pub spheres_per_block: f64,
 }
 
 impl Default for CoarseParams {
     fn default() -> Self {
         Self {
             spheres_per_group: 4.0,
-            max_groups: 600,
+            max_groups: 1200,
+            spheres_per_block: 16.0,
         }
     }
 }
@@ -70,7 +87,7 @@ impl Default for CoarseParams {
 /// Self-resistance scaling plus a Galerkin coarse correction on groups of
 /// neighbouring spheres (module documentation).
 pub struct TwoLevel {
-    diagonal: Diagonal,
+    local: LocalBlocks,
     n: usize,
     /// Group of every sphere.
     group: Vec<usize>,
@@ -83,7 +100,7 @@ pub struct TwoLevel {
 impl TwoLevel {
     /// The two-level preconditioner of the spheres `p`.
     pub fn new(p: &Particles, blocks: Blocks, params: &CoarseParams) -> Self {
-        let (group, groups) = grid_groups(p, params);
+        let (group, groups) = grid_groups(p, params.spheres_per_group, params.max_groups);
         let mut size = vec![0.0; groups];
         for &g in &group {
             size[g] += 1.0;
@@ -93,7 +110,7 @@ impl TwoLevel {
             .llt(Side::Lower)
             .expect("Zᵀ M Z is positive definite: M is, and Z has full rank");
         Self {
-            diagonal: self_resistance(p, blocks),
+            local: LocalBlocks::new(p, blocks, params.spheres_per_block),
             n: p.len(),
             group,
             size,
@@ -111,13 +128,13 @@ impl TwoLevel {
 /// about `spheres_per_group` spheres on average, coarsened until there are at
 /// most `max_groups` non-empty cells. Returns each sphere's group and the
 /// number of groups.
-fn grid_groups(p: &Particles, params: &CoarseParams) -> (Vec<usize>, usize) {
+fn grid_groups(p: &Particles, spheres_per_group: f64, max_groups: usize) -> (Vec<usize>, usize) {
     let n = p.len();
     let pad = p.max_radius();
     let lo = [&p.x, &p.y, &p.z].map(|c| c.iter().copied().fold(f64::INFINITY, f64::min) - pad);
     let hi = [&p.x, &p.y, &p.z].map(|c| c.iter().copied().fold(f64::NEG_INFINITY, f64::max) + pad);
     let volume: f64 = (0..3).map(|k| hi[k] - lo[k]).product();
-    let mut side = (volume * params.spheres_per_group / n as f64).cbrt();
+    let mut side = (volume * spheres_per_group / n as f64).cbrt();
     loop {
         let mut index: HashMap<[i64; 3], usize> = HashMap::new();
         let group: Vec<usize> = (0..n)
@@ -128,10 +145,10 @@ fn grid_groups(p: &Particles, params: &CoarseParams) -> (Vec<usize>, usize) {
                 *index.entry(key).or_insert(next)
             })
             .collect();
-        if index.len() <= params.max_groups.max(1) {
+        if index.len() <= max_groups.max(1) {
             return (group, index.len());
         }
-        side *= (index.len() as f64 / params.max_groups as f64).cbrt() * 1.05;
+        side *= (index.len() as f64 / max_groups as f64).cbrt() * 1.05;
     }
 }
 
@@ -270,7 +287,6 @@ fn coarse_row_with<V: Vector>(
 
 impl Preconditioner for TwoLevel {
     fn apply(&self, v: &[f64], z: &mut [f64]) {
-        self.diagonal.apply(v, z);
         // Zᵀ v: the summed force of every group.
         let mut coarse = Mat::<f64>::zeros(3 * self.groups(), 1);
         for k in 0..self.n {
@@ -278,15 +294,107 @@ impl Preconditioner for TwoLevel {
                 coarse[(3 * self.group[k] + a, 0)] += v[3 * k + a];
             }
         }
-        let mean: Vec<f64> = (0..3 * self.groups())
-            .map(|r| coarse[(r, 0)] / self.size[r / 3])
-            .collect();
-        self.coarse.solve_in_place(coarse.as_mut());
-        // z = D (v − Π v) + Z E⁻¹ Zᵀ v on the force rows.
+        // z = B⁻¹ (v − Π v) + Z E⁻¹ Zᵀ v, Π acting on the force rows.
+        let mut fine = v.to_vec();
         for k in 0..self.n {
             for a in 0..3 {
                 let r = 3 * self.group[k] + a;
-                z[3 * k + a] += -self.diagonal.0[3 * k + a] * mean[r] + coarse[(r, 0)];
+                fine[3 * k + a] -= coarse[(r, 0)] / self.size[r / 3];
+            }
+        }
+        self.local.apply(&fine, z);
+        self.coarse.solve_in_place(coarse.as_mut());
+        for k in 0..self.n {
+            for a in 0..3 {
+                z[3 * k + a] += coarse[(3 * self.group[k] + a, 0)];
+            }
+        }
+    }
+}
+
+/// The exact mobility of each small group of neighbouring spheres,
+/// factorised: the fine part `B⁻¹` of [`TwoLevel`] (block Jacobi). It
+/// resolves what the self resistances cannot: close pairs, whose relative
+/// motions have mobilities far below the self mobility and which otherwise
+/// make the smallest eigenvalues of the preconditioned operator.
+struct LocalBlocks {
+    /// The spheres of every block.
+    members: Vec<Vec<usize>>,
+    /// Cholesky factors of the blocks' grand mobilities (layout of
+    /// [`crate::operator`] over the block's spheres), or `None` where the
+    /// block is singular to working precision (coincident spheres): the
+    /// self resistances then stand in.
+    factors: Vec<Option<Cholesky<f64, Dyn>>>,
+    /// The self resistances of every unknown.
+    diagonal: Diagonal,
+    n: usize,
+    rotation: bool,
+}
+
+impl LocalBlocks {
+    fn new(p: &Particles, blocks: Blocks, spheres_per_block: f64) -> Self {
+        let (block, count) = grid_groups(p, spheres_per_block, usize::MAX);
+        let mut members: Vec<Vec<usize>> = vec![Vec::new(); count];
+        for (k, &b) in block.iter().enumerate() {
+            members[b].push(k);
+        }
+        let factors = members
+            .par_iter()
+            .map(|m| {
+                let sub = Particles::from_spheres(
+                    m.iter().map(|&k| ([p.x[k], p.y[k], p.z[k]], p.radius[k])),
+                );
+                let dense = DenseMobility::assemble(&sub, blocks);
+                let dim = dense.dim();
+                DMatrix::from_fn(dim, dim, |r, c| dense.get(r, c)).cholesky()
+            })
+            .collect();
+        Self {
+            members,
+            factors,
+            diagonal: self_resistance(p, blocks),
+            n: p.len(),
+            rotation: blocks.rotation(),
+        }
+    }
+
+    /// The unknowns of the `l`-th sphere of a block of `g` spheres in the
+    /// block's layout, with those of sphere `k` in the whole layout.
+    fn rows(&self, g: usize, l: usize, k: usize) -> impl Iterator<Item = (usize, usize)> {
+        let translation = (0..3).map(move |a| (3 * l + a, 3 * k + a));
+        let n = self.n;
+        let rotation = (0..3)
+            .filter(|_| self.rotation)
+            .map(move |a| (3 * g + 3 * l + a, 3 * n + 3 * k + a));
+        translation.chain(rotation)
+    }
+
+    /// `z = B⁻¹ v`.
+    fn apply(&self, v: &[f64], z: &mut [f64]) {
+        self.diagonal.apply(v, z);
+        let solved: Vec<Option<DVector<f64>>> = self
+            .members
+            .par_iter()
+            .zip(&self.factors)
+            .map(|(m, factor)| {
+                let factor = factor.as_ref()?;
+                let g = m.len();
+                let mut x = DVector::zeros(factor.l_dirty().nrows());
+                for (l, &k) in m.iter().enumerate() {
+                    for (local, global) in self.rows(g, l, k) {
+                        x[local] = v[global];
+                    }
+                }
+                factor.solve_mut(&mut x);
+                Some(x)
+            })
+            .collect();
+        for (m, x) in self.members.iter().zip(solved) {
+            let Some(x) = x else { continue };
+            for (l, &k) in m.iter().enumerate() {
+                for (local, global) in self.rows(m.len(), l, k) {
+                    z[global] = x[local];
+                }
             }
         }
     }
@@ -383,11 +491,7 @@ mod tests {
         spheres.push(([8.0, 1.0, 2.0], 1.0));
         spheres.push(([8.0, 1.0, 2.0], 1.0));
         let p = Particles::from_spheres(spheres);
-        let params = CoarseParams {
-            spheres_per_group: 5.0,
-            max_groups: 40,
-        };
-        let (group, groups) = grid_groups(&p, &params);
+        let (group, groups) = grid_groups(&p, 5.0, 40);
         let fast = coarse_mobility(&p, &group, groups);
         let exact = coarse_pair_by_pair(&p, &group, groups);
         let error = (&fast - &exact).norm_l2() / exact.norm_l2();

@@ -4,10 +4,11 @@
 
 use crate::error::Error;
 use crate::forces::{ContactStats, ExternalForces, Loads};
-use crate::operator::far_field::{FarFieldChoice, FarFieldReport, Operator};
+use crate::operator::far_field::{FarFieldChoice, FarFieldReport, Operator, wants_tree};
 use crate::operator::{Blocks, DenseMobility, DirectMobility};
 use crate::particles::Particles;
 use crate::precondition::ResistancePreconditioner;
+use crate::resistance::{self, ForceAccuracy};
 use crate::scene::Scene;
 use crate::settings::{FarField, Method, SolverSettings};
 use crate::solver::{self, LinearOperator, lu};
@@ -74,6 +75,9 @@ pub struct SolveStats {
     pub preconditioner: String,
     /// The far field used, why, and (for the tree) its parameters and error.
     pub far_field: Option<FarFieldReport>,
+    /// For a resistance solve on the tree: the condition estimate, the
+    /// tolerance and operator accuracy chosen from it, and the error bound.
+    pub force_accuracy: Option<ForceAccuracy>,
 }
 
 /// One instant: velocities and the forces on the fluid, both in the
@@ -182,7 +186,9 @@ pub fn apply_mobility(
 /// The resistance problem `M F = U` of the spheres `p` for the generalised
 /// velocities `velocities`: the forces and torques on the fluid, by GMRES
 /// (right-preconditioned, [`ResistancePreconditioner`]) on the direct sum
-/// or the tree, or by dense LU. The stats carry the true relative residual.
+/// to the tolerance of `settings`, or on the tree to the relative force
+/// error `settings.accuracy` ([`resistance::solve_on_tree`]), or by dense
+/// LU. The stats carry the relative residual of the operator used.
 pub fn solve_resistance(
     p: &Particles,
     blocks: Blocks,
@@ -198,28 +204,41 @@ pub fn solve_resistance(
     let residual_op;
     match settings.method {
         Method::Gmres => {
-            // GMRES multiplies arbitrary Krylov vectors, so the tree is
-            // checked on a pseudo-random load as well.
-            let arbitrary = pseudo_random(dim);
-            let (choice, op) =
-                FarFieldChoice::choose(p, blocks, settings, &[velocities, &arbitrary]);
-            // Inexact products bound the residual GMRES can certify: asking
-            // for less than the operator's own error would only iterate on
-            // its noise.
-            let mut gmres = settings.gmres.clone();
-            if let Operator::Tree(_) = op {
-                gmres.tolerance = gmres.tolerance.max(settings.accuracy);
-            }
-            stats.far_field = Some(choice.report);
+            let (tree, reason) = wants_tree(settings.far_field, n, settings.accuracy);
             let pre = ResistancePreconditioner::choose(p, blocks);
             stats.preconditioner = pre.to_string();
-            stats.setup_seconds = start.elapsed().as_secs_f64();
-            let start = Instant::now();
-            let info = solver::gmres(&op, &pre, velocities, &mut loads, &gmres)?;
-            stats.solve_seconds = start.elapsed().as_secs_f64();
-            (stats.iterations, stats.cycles, stats.residual_history) =
-                (info.iterations, info.cycles, info.history);
-            residual_op = op;
+            if tree {
+                // The tree's accuracy is the forces' (crate::resistance):
+                // the tolerance and the operator's accuracy are chosen.
+                stats.setup_seconds = start.elapsed().as_secs_f64();
+                let start = Instant::now();
+                let solve = resistance::solve_on_tree(
+                    p,
+                    blocks,
+                    settings.accuracy,
+                    &settings.gmres,
+                    &pre,
+                    velocities,
+                    reason,
+                )?;
+                stats.solve_seconds = start.elapsed().as_secs_f64();
+                (stats.iterations, stats.cycles, stats.residual_history) =
+                    (solve.iterations, solve.cycles, solve.history);
+                stats.far_field = Some(solve.report);
+                stats.force_accuracy = Some(solve.accuracy);
+                loads = solve.loads;
+                residual_op = Operator::Tree(solve.tree);
+            } else {
+                let op = Operator::Direct(DirectMobility::new(p, blocks));
+                stats.far_field = Some(FarFieldReport::exact(reason));
+                stats.setup_seconds = start.elapsed().as_secs_f64();
+                let start = Instant::now();
+                let info = solver::gmres(&op, &pre, velocities, &mut loads, &settings.gmres)?;
+                stats.solve_seconds = start.elapsed().as_secs_f64();
+                (stats.iterations, stats.cycles, stats.residual_history) =
+                    (info.iterations, info.cycles, info.history);
+                residual_op = op;
+            }
         }
         Method::Lu => {
             lu::check_fits(DenseMobility::required_bytes(n, blocks))?;
@@ -252,11 +271,4 @@ fn require_finite(v: &[f64], quantity: &'static str) -> Result<(), Error> {
         true => Ok(()),
         false => Err(Error::NonFinite { quantity }),
     }
-}
-
-/// A fixed pseudo-random vector with entries in [−½, ½).
-fn pseudo_random(dim: usize) -> Vec<f64> {
-    (0..dim)
-        .map(|k| ((k * 2_654_435_761 + 40_503) % 1_000_003) as f64 / 1_000_003.0 - 0.5)
-        .collect()
 }

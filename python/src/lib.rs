@@ -214,6 +214,18 @@ impl Mobility {
             info.set_item("order", far.order)?;
             info.set_item("estimated_error", far.estimated_error)?;
         }
+        if let Some(f) = &stats.force_accuracy {
+            let accuracy = PyDict::new(py);
+            accuracy.set_item("asked", f.asked)?;
+            accuracy.set_item("condition_estimate", f.condition_estimate)?;
+            accuracy.set_item("amplification", f.amplification)?;
+            accuracy.set_item("operator_amplification", f.operator_amplification)?;
+            accuracy.set_item("tolerance", f.tolerance)?;
+            accuracy.set_item("operator_accuracy", f.operator_accuracy)?;
+            accuracy.set_item("error_estimate", f.error_estimate)?;
+            accuracy.set_item("stages", f.stages)?;
+            info.set_item("force_accuracy", accuracy)?;
+        }
         self.info = info.unbind();
         Ok(())
     }

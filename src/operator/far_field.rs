@@ -295,8 +295,8 @@ pub fn tree_params_for(accuracy: f64) -> TreeParams {
 /// Builds the tree for `p` whose sampled error on every vector of `checks`
 /// and on pseudo-random forces (and torques, with rotation) is at most
 /// [`SAMPLE_MARGIN`] times `accuracy`, and reports it: θ and the first
-/// order come from [`tree_params_for`], and the order rises by [`ORDER_STEP`] while the sampled error is
-/// too large, up to [`MAX_ORDER`], with the same cells and lists.
+/// order come from [`tree_params_for`], then [`AccuracyControl::meet`]
+/// raises the order.
 pub fn tree_for_accuracy(
     p: &Particles,
     blocks: Blocks,
@@ -304,36 +304,75 @@ pub fn tree_for_accuracy(
     checks: &[&[f64]],
     reason: String,
 ) -> (TreeMobility, FarFieldReport) {
-    let params = tree_params_for(accuracy);
-    let mut tree = TreeMobility::new(p, blocks, params);
-    let random = random_load(blocks.dim(p.len()), CHECK_SEED);
-    let targets = tree.sample_targets(SAMPLE_LEAVES, SAMPLE_TARGETS);
-    let exact: Vec<Vec<[f64; 6]>> = checks
-        .iter()
-        .copied()
-        .chain([&random[..]])
-        .map(|v| tree.exact_at(v, &targets))
-        .collect();
-    loop {
-        let error = checks
+    let (mut tree, control) = AccuracyControl::build(p, blocks, accuracy, checks);
+    let report = control.meet(&mut tree, accuracy, reason);
+    (tree, report)
+}
+
+/// The accuracy control of one tree: the sampled targets and their exact
+/// velocities for the checked loads, kept so that the same tree can be
+/// brought to a smaller accuracy later (a resistance solve does, once it
+/// has measured how much its operator's error is amplified).
+pub struct AccuracyControl {
+    blocks: Blocks,
+    loads: Vec<Vec<f64>>,
+    targets: Vec<usize>,
+    exact: Vec<Vec<[f64; 6]>>,
+}
+
+impl AccuracyControl {
+    /// The tree of [`tree_params_for`] `accuracy` for `p`, and its control
+    /// on `checks` and a pseudo-random load.
+    pub fn build(
+        p: &Particles,
+        blocks: Blocks,
+        accuracy: f64,
+        checks: &[&[f64]],
+    ) -> (TreeMobility, Self) {
+        let tree = TreeMobility::new(p, blocks, tree_params_for(accuracy));
+        let loads: Vec<Vec<f64>> = checks
             .iter()
-            .copied()
-            .chain([&random[..]])
-            .zip(&exact)
-            .map(|(v, e)| relative_error(blocks, &tree.apply_at(v, &targets), e))
-            .fold(0.0, f64::max);
-        let order = tree.params().order;
-        if error <= SAMPLE_MARGIN * accuracy || order >= MAX_ORDER {
-            let report = FarFieldReport {
-                used: FarField::Tree,
-                reason,
-                theta: Some(params.theta),
-                order: Some(order),
-                estimated_error: Some(error),
-            };
-            return (tree, report);
+            .map(|v| v.to_vec())
+            .chain([random_load(blocks.dim(p.len()), CHECK_SEED)])
+            .collect();
+        let targets = tree.sample_targets(SAMPLE_LEAVES, SAMPLE_TARGETS);
+        let exact = loads.iter().map(|v| tree.exact_at(v, &targets)).collect();
+        let control = Self {
+            blocks,
+            loads,
+            targets,
+            exact,
+        };
+        (tree, control)
+    }
+
+    /// The largest sampled error of `tree` over the checked loads.
+    pub fn sampled_error(&self, tree: &TreeMobility) -> f64 {
+        self.loads
+            .iter()
+            .zip(&self.exact)
+            .map(|(v, e)| relative_error(self.blocks, &tree.apply_at(v, &self.targets), e))
+            .fold(0.0, f64::max)
+    }
+
+    /// Raises the order of `tree` by [`ORDER_STEP`] until its sampled error
+    /// is at most [`SAMPLE_MARGIN`] times `accuracy` (or the order reaches
+    /// [`MAX_ORDER`]), keeping its cells and lists, and reports it.
+    pub fn meet(&self, tree: &mut TreeMobility, accuracy: f64, reason: String) -> FarFieldReport {
+        loop {
+            let error = self.sampled_error(tree);
+            let order = tree.params().order;
+            if error <= SAMPLE_MARGIN * accuracy || order >= MAX_ORDER {
+                return FarFieldReport {
+                    used: FarField::Tree,
+                    reason,
+                    theta: Some(tree.params().theta),
+                    order: Some(order),
+                    estimated_error: Some(error),
+                };
+            }
+            tree.set_order(order.saturating_add(ORDER_STEP));
         }
-        tree.set_order(order.saturating_add(ORDER_STEP));
     }
 }
 

@@ -6,6 +6,7 @@ use crate::dynamics::model::Dynamics;
 use crate::dynamics::simulation::{Progress, Simulation};
 use crate::operator::FarFieldReport;
 use crate::problem::{Problem, Solution, SolveOptions};
+use crate::resistance::ForceAccuracy;
 use crate::scene::{FarField, Method, Scene};
 use serde::Serialize;
 
@@ -36,7 +37,8 @@ pub struct SolveSummary<'a> {
     pub scene: String,
     /// Whether rotation was modelled.
     pub rotation: bool,
-    /// GMRES tolerance asked for.
+    /// GMRES tolerance: the one asked for, or for a resistance solve on the
+    /// tree, the one chosen from the accuracy (`force_accuracy`).
     pub tolerance: f64,
     /// GMRES restart length.
     pub restart: usize,
@@ -65,6 +67,10 @@ pub struct SolveSummary<'a> {
     /// Re · U_c · R_c / a_ref of the scene's cloud settling under its
     /// weights (mobility problems without `--loads`).
     pub cloud_reynolds: Option<f64>,
+    /// A resistance solve on the tree: how the asked accuracy of the forces
+    /// was met (the GMRES tolerance and the tree's accuracy chosen, the
+    /// measured amplifications and the error estimate).
+    pub force_accuracy: Option<&'a ForceAccuracy>,
 }
 
 impl<'a> SolveSummary<'a> {
@@ -97,7 +103,10 @@ impl<'a> SolveSummary<'a> {
             threads,
             scene: scene.path.display().to_string(),
             rotation: options.rotation,
-            tolerance: options.solver.gmres.tolerance,
+            tolerance: s
+                .force_accuracy
+                .as_ref()
+                .map_or(options.solver.gmres.tolerance, |f| f.tolerance),
             restart: options.solver.gmres.restart,
             max_iterations: options.solver.gmres.max_iterations,
             cycles: s.cycles,
@@ -111,6 +120,7 @@ impl<'a> SolveSummary<'a> {
             estimated_error: far.estimated_error,
             accuracy: options.solver.accuracy,
             cloud_reynolds: None,
+            force_accuracy: s.force_accuracy.as_ref(),
         }
     }
 }

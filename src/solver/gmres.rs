@@ -52,6 +52,60 @@ pub struct GmresInfo {
     /// of every cycle (first of all, the initial guess's), and the Givens
     /// estimate after every iteration within a cycle.
     pub history: Vec<f64>,
+    /// Estimates of the largest and smallest singular values of the
+    /// preconditioned operator `A P`, from the Arnoldi relation
+    /// `A P V_k = V_{k+1} H̄_k`: the extreme singular values of every cycle's
+    /// Hessenberg matrix `H̄_k` ((k+1) × k), the largest and the smallest
+    /// over the cycles. They bound the true ones from inside (σ_max(H̄) ≤
+    /// σ_max(A P), σ_min(H̄) ≥ σ_min(A P)) and approach them as the Krylov
+    /// space grows (Saad, §6.5.7). `None` when no iteration ran.
+    pub singular_values: Option<SingularValues>,
+}
+
+/// The extreme singular values of a preconditioned operator, as
+/// [`GmresInfo::singular_values`] estimates them.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SingularValues {
+    /// Largest.
+    pub max: f64,
+    /// Smallest.
+    pub min: f64,
+}
+
+impl SingularValues {
+    /// `σ_max / σ_min`: the 2-norm condition number estimate. The relative
+    /// error of the solution is at most this times the relative residual.
+    pub fn condition(&self) -> f64 {
+        self.max / self.min
+    }
+
+    /// The extremes of `self` and `other` together.
+    fn widen(self, other: Self) -> Self {
+        Self {
+            max: self.max.max(other.max),
+            min: self.min.min(other.min),
+        }
+    }
+
+    /// The extreme singular values of the (k+1) × k Hessenberg matrix whose
+    /// columns are `columns[j][0..=j+1]`.
+    fn of_hessenberg(columns: &[Vec<f64>]) -> Option<Self> {
+        let k = columns.len();
+        if k == 0 {
+            return None;
+        }
+        let h = nalgebra::DMatrix::from_fn(
+            k + 1,
+            k,
+            |i, j| {
+                if i <= j + 1 { columns[j][i] } else { 0.0 }
+            },
+        );
+        let sigma = h.singular_values();
+        let max = sigma.max();
+        let min = sigma.min();
+        (min > 0.0 && max.is_finite()).then_some(Self { max, min })
+    }
 }
 
 /// Sums over fixed chunks, so the result does not depend on the number of
@@ -108,6 +162,7 @@ pub fn gmres<A: LinearOperator, P: Preconditioner>(
             products: 0,
             residual: 0.0,
             history: vec![0.0],
+            singular_values: None,
         });
     }
 
@@ -118,6 +173,10 @@ pub fn gmres<A: LinearOperator, P: Preconditioner>(
     let mut z = vec![0.0; n];
     let mut w = vec![0.0; n];
     let mut history = Vec::new();
+    let mut singular_values: Option<SingularValues> = None;
+    // The Hessenberg columns of the current cycle before the Givens
+    // rotations act on them, for the singular value estimates.
+    let mut arnoldi: Vec<Vec<f64>> = Vec::with_capacity(m);
     let mut iterations = 0;
     let mut cycles = 0;
     let mut products = 0;
@@ -147,6 +206,7 @@ pub fn gmres<A: LinearOperator, P: Preconditioner>(
                 products,
                 residual,
                 history,
+                singular_values,
             });
         }
         if iterations >= params.max_iterations {
@@ -162,6 +222,7 @@ pub fn gmres<A: LinearOperator, P: Preconditioner>(
         g[0] = beta;
 
         let mut k_used = 0;
+        arnoldi.clear();
         for k in 0..m {
             if iterations >= params.max_iterations {
                 break;
@@ -175,6 +236,7 @@ pub fn gmres<A: LinearOperator, P: Preconditioner>(
             }
             let h_next = norm(&w);
             hessenberg[k + 1][k] = h_next;
+            arnoldi.push((0..=k + 1).map(|i| hessenberg[i][k]).collect());
             for i in 0..k {
                 let (hi, hi1) = (hessenberg[i][k], hessenberg[i + 1][k]);
                 hessenberg[i][k] = cos[i] * hi + sin[i] * hi1;
@@ -206,6 +268,9 @@ pub fn gmres<A: LinearOperator, P: Preconditioner>(
             }
         }
 
+        if let Some(cycle) = SingularValues::of_hessenberg(&arnoldi) {
+            singular_values = Some(singular_values.map_or(cycle, |s| s.widen(cycle)));
+        }
         // y = H⁻¹ g (upper triangular), then x += P V y.
         let mut y = vec![0.0; k_used];
         for i in (0..k_used).rev() {

@@ -123,11 +123,16 @@ pub fn norm(v: &[f64]) -> f64 {
     v.iter().map(|x| x * x).sum::<f64>().sqrt()
 }
 
-/// `‖b − A x‖ / ‖b‖` (0 when `b = 0` and `A x = 0`), with one product.
-pub fn relative_residual(op: &impl LinearOperator, x: &[f64], b: &[f64]) -> f64 {
+/// `b − A x`, with one product.
+pub fn residual(op: &impl LinearOperator, x: &[f64], b: &[f64]) -> Vec<f64> {
     let mut ax = vec![0.0; b.len()];
     op.apply(x, &mut ax);
-    let r: Vec<f64> = b.iter().zip(&ax).map(|(b, ax)| b - ax).collect();
+    b.iter().zip(&ax).map(|(b, ax)| b - ax).collect()
+}
+
+/// `‖b − A x‖ / ‖b‖` (0 when `b = 0` and `A x = 0`), with one product.
+pub fn relative_residual(op: &impl LinearOperator, x: &[f64], b: &[f64]) -> f64 {
+    let r = residual(op, x, b);
     let nb = norm(b);
     if nb == 0.0 { norm(&r) } else { norm(&r) / nb }
 }

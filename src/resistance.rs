@@ -1,0 +1,270 @@
+//! The resistance problem `M F = U` on the tree, solved to an asked
+//! accuracy of the forces and torques (docs/MODEL.md §4 and §8).
+//!
+//! GMRES on the tree solves `M̃ F̃ = U` to a relative residual `τ`, and the
+//! accuracy control makes `M̃` agree with `M` to a relative error `ε_op` on
+//! any load. The true residual is then
+//!
+//! ```text
+//! ‖U − M F̃‖ ≤ ‖U − M̃ F̃‖ + ‖(M̃ − M) F̃‖ ≤ (τ + ε_op) ‖U‖,
+//! ```
+//!
+//! and the relative error of the solution of a system is at most its
+//! condition number times its relative residual (Golub & Van Loan, §2.6):
+//! with `A = M P` the right-preconditioned operator GMRES works on,
+//!
+//! ```text
+//! ‖F̃ − F‖ / ‖F‖ ≲ κ(A) (τ + ε_op),    κ(A) = σ_max(A) / σ_min(A).
+//! ```
+//!
+//! Both terms are amplified, but not alike, and the solve measures each:
+//!
+//! * **The residual** GMRES leaves lies mostly along the slow modes of `A`,
+//!   and where the two-level preconditioner scales the collective modes
+//!   down (they carry most of the force of a settling cloud), the forces'
+//!   relative error is larger than that of the preconditioned unknowns
+//!   which `κ(A)` bounds: on random clouds at volume fraction 10% it is
+//!   about 90 times the relative residual at 4000 spheres, 200 at 2·10⁴,
+//!   where `κ(A)` is 28 and 130. So, with `r` the residual of the forces
+//!   `F̃` GMRES returned, the solve solves the correction equation
+//!   `M̃ δ = r` to [`CORRECTION_TOLERANCE`] `c`, which gives the error
+//!   `δ ≈ F − F̃` to about that fraction, adds it to the forces (one step
+//!   of iterative refinement, Higham, *Accuracy and Stability of Numerical
+//!   Algorithms*, ch. 12), and takes `a = (‖δ‖ / ‖F̃‖) / (‖r‖ / ‖U‖)` as
+//!   the residual's amplification.
+//! * **The operator's error** on the forces is measured on the operator's
+//!   own error: the tree of order `p + 2` ([`REFERENCE_ORDER_STEP`]),
+//!   whose error is several times smaller, gives `e = (M̃_p − M̃_{p+2}) F̃
+//!   ≈ (M̃_p − M) F̃`, and the correction `M̃ δ_e = e` the forces' error it
+//!   causes. The accuracy control bounds the operator's error by its
+//!   sampled error `ε_p` on the worst of the loads it checks (pseudo-random
+//!   ones: on the smooth loads of a resistance solve the error is far
+//!   smaller), so `b = (‖δ_e‖ / ‖F̃‖) / ε_p` is the forces' error per unit of
+//!   the accuracy asked of the tree (measured: about 1 at 4000 spheres).
+//!   Adding `δ_e` too refines the forces toward the solution of the
+//!   order-`p + 2` tree. `κ(A)`, which GMRES's Arnoldi process estimates
+//!   as it goes ([`crate::solver::GmresInfo::singular_values`]), is
+//!   reported beside them.
+//!
+//! The error estimate of the refined forces is `c (‖δ‖ + ‖δ_e‖) / ‖F̃‖ +
+//! b ε_{p+2}`, `ε_{p+2}` the sampled error of the order-`p + 2` tree. The
+//! solve runs in stages. Each gives half the asked accuracy `ε` to each
+//! term for the amplifications known so far (the priors
+//! [`RESIDUAL_AMPLIFICATION_PRIOR`] and [`OPERATOR_AMPLIFICATION_PRIOR`]
+//! for the first): `τ = ε / (2 a c)` and `ε_op = ε / (2b)`, raises the
+//! tree's order to meet `ε_op` (same cells and lists), continues GMRES from
+//! the forces of the stage before, refines and measures; it stops when the
+//! estimate is at most `ε`.
+
+use crate::error::Error;
+use crate::operator::far_field::{AccuracyControl, FarFieldReport};
+use crate::operator::{Blocks, TreeMobility};
+use crate::particles::Particles;
+use crate::precondition::ResistancePreconditioner;
+use crate::solver::{self, GmresInfo, GmresParams};
+use serde::Serialize;
+
+/// The residual's amplification `a` the first stage assumes: about 90 at
+/// 4000 spheres and 200 at 2·10⁴ in random clouds at volume fraction 10%
+/// (module documentation).
+pub const RESIDUAL_AMPLIFICATION_PRIOR: f64 = 100.0;
+
+/// The operator error's amplification `b` the first stage assumes (module
+/// documentation): measured about 1 in random clouds at volume fraction
+/// 10%, so the first stage is rarely repeated for it.
+pub const OPERATOR_AMPLIFICATION_PRIOR: f64 = 10.0;
+
+/// The order of the tree that measures the operator's error is that of
+/// the solve's tree plus this: its error is then smaller by the square of
+/// the error's decay per order (0.26 to 0.52 by θ, src/operator/far_field.rs).
+pub const REFERENCE_ORDER_STEP: u8 = 2;
+
+/// The relative residual the correction equation is solved to: the
+/// measured error is then good to about this fraction, which is all an
+/// estimate needs, in a few iterations.
+pub const CORRECTION_TOLERANCE: f64 = 0.1;
+
+/// Stages at most; a stage after the first is needed only when the
+/// measured amplifications exceed the assumed ones, and each stage assumes
+/// what the last measured.
+const MAX_STAGES: usize = 5;
+
+/// The amplifications a later stage assumes are the measured ones times
+/// this, for the spread of the measurement from stage to stage.
+const CONDITION_MARGIN: f64 = 1.25;
+
+/// The smallest accuracy asked of the operator: below it the tree's sums lose more to rounding than they gain
+/// ([`crate::operator::tree::MAX_ORDER`]).
+const SMALLEST_SHARE: f64 = 1e-12;
+
+/// How the solve met the asked accuracy of the forces, for the summary.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct ForceAccuracy {
+    /// The asked relative error of the forces and torques.
+    pub asked: f64,
+    /// `κ(A)` estimated by the Arnoldi process over every stage.
+    pub condition_estimate: f64,
+    /// The measured amplification `a` of the relative residual into the
+    /// forces' relative error (the largest of the stages).
+    pub amplification: f64,
+    /// The measured forces' error `b` per unit of the tree's sampled error
+    /// (the largest of the stages).
+    pub operator_amplification: f64,
+    /// The GMRES tolerance (relative residual) of the last stage.
+    pub tolerance: f64,
+    /// The relative error the tree was made to meet in the last stage.
+    pub operator_accuracy: f64,
+    /// `c (‖δ‖ + ‖δ_e‖) / ‖F̃‖ + b ε_{p+2}`: the estimate of the forces'
+    /// relative error.
+    pub error_estimate: f64,
+    /// Stages run.
+    pub stages: usize,
+}
+
+/// What [`solve_on_tree`] returns: the forces, the tree of the last stage
+/// (the operator of the reported residual), its report and the GMRES
+/// totals over the stages.
+pub struct TreeSolve {
+    /// Forces and torques on the fluid.
+    pub loads: Vec<f64>,
+    /// The tree as the last stage used it.
+    pub tree: TreeMobility,
+    /// θ, order and sampled error of the last stage's tree.
+    pub report: FarFieldReport,
+    /// How the accuracy was met.
+    pub accuracy: ForceAccuracy,
+    /// Iterations over all stages, corrections included.
+    pub iterations: usize,
+    /// Restart cycles over all stages.
+    pub cycles: usize,
+    /// The residual history of every stage, one after the other.
+    pub history: Vec<f64>,
+}
+
+/// GMRES's work over the stages and corrections.
+#[derive(Default)]
+struct Work {
+    iterations: usize,
+    cycles: usize,
+    history: Vec<f64>,
+}
+
+impl Work {
+    fn add(&mut self, info: &GmresInfo) {
+        self.iterations += info.iterations;
+        self.cycles += info.cycles;
+    }
+}
+
+/// Solves `M F = velocities` for the spheres `p` with GMRES on the tree
+/// to relative force error `accuracy` (module documentation), with the
+/// preconditioner `pre` and the restart length and iteration cap of
+/// `gmres` (its tolerance is chosen here). `reason` is the far-field
+/// choice's, for the report.
+pub fn solve_on_tree(
+    p: &Particles,
+    blocks: Blocks,
+    accuracy: f64,
+    gmres: &GmresParams,
+    pre: &ResistancePreconditioner,
+    velocities: &[f64],
+    reason: String,
+) -> Result<TreeSolve, Error> {
+    let operator_share =
+        |amplification: f64| (accuracy / (2.0 * amplification)).max(SMALLEST_SHARE);
+    let residual_share =
+        |amplification: f64| accuracy / (2.0 * amplification * CORRECTION_TOLERANCE);
+    let (mut assumed_operator, mut assumed_residual) =
+        (OPERATOR_AMPLIFICATION_PRIOR, RESIDUAL_AMPLIFICATION_PRIOR);
+    // GMRES multiplies arbitrary Krylov vectors: the control checks a
+    // pseudo-random load as well as the velocities.
+    let (mut tree, control) =
+        AccuracyControl::build(p, blocks, operator_share(assumed_operator), &[velocities]);
+    let mut loads = vec![0.0; velocities.len()];
+    let mut work = Work::default();
+    let (mut arnoldi, mut residual_amplification, mut operator_amplification) =
+        (1.0f64, 0.0f64, 0.0f64);
+    let u_norm = solver::norm(velocities);
+    // The correction `M̃ δ = rhs` to the tolerance c.
+    let correction = GmresParams {
+        tolerance: CORRECTION_TOLERANCE,
+        ..gmres.clone()
+    };
+    let correct = |tree: &TreeMobility, rhs: &[f64], work: &mut Work| -> Result<Vec<f64>, Error> {
+        let mut delta = vec![0.0; rhs.len()];
+        work.add(&solver::gmres(tree, pre, rhs, &mut delta, &correction)?);
+        Ok(delta)
+    };
+    let mut stage = 0;
+    loop {
+        stage += 1;
+        let share = operator_share(assumed_operator);
+        let report = control.meet(&mut tree, share, reason.clone());
+        let tolerance = residual_share(assumed_residual);
+        let params = GmresParams {
+            tolerance,
+            ..gmres.clone()
+        };
+        let info = solver::gmres(&tree, pre, velocities, &mut loads, &params)?;
+        work.add(&info);
+        work.history.extend_from_slice(&info.history);
+        if let Some(s) = info.singular_values {
+            arnoldi = arnoldi.max(s.condition());
+        }
+        // r = U − M̃_p F̃ and e = (M̃_p − M̃_{p+2}) F̃, and their corrections.
+        let residual = solver::residual(&tree, &loads, velocities);
+        let order = tree.params().order;
+        tree.set_order(order.saturating_add(REFERENCE_ORDER_STEP));
+        let reference_error = control.sampled_error(&tree);
+        let reference = solver::residual(&tree, &loads, velocities);
+        tree.set_order(order);
+        let operator_error: Vec<f64> = reference
+            .iter()
+            .zip(&residual)
+            .map(|(h, l)| h - l)
+            .collect();
+        let f_norm = solver::norm(&loads);
+        let delta = correct(&tree, &residual, &mut work)?;
+        let delta_operator = correct(&tree, &operator_error, &mut work)?;
+        let (delta_norm, delta_operator_norm) =
+            (solver::norm(&delta), solver::norm(&delta_operator));
+        let relative_residual = solver::norm(&residual) / u_norm;
+        if relative_residual > 0.0 {
+            residual_amplification =
+                residual_amplification.max(delta_norm / f_norm / relative_residual);
+        }
+        // Per unit of the control's sampled error, the accuracy it is asked.
+        let sampled = report
+            .estimated_error
+            .unwrap_or(share)
+            .max(f64::MIN_POSITIVE);
+        operator_amplification = operator_amplification.max(delta_operator_norm / f_norm / sampled);
+        for ((f, d), e) in loads.iter_mut().zip(&delta).zip(&delta_operator) {
+            *f += d + e;
+        }
+        let error_estimate = CORRECTION_TOLERANCE * (delta_norm + delta_operator_norm) / f_norm
+            + operator_amplification * reference_error;
+        if error_estimate <= accuracy || stage == MAX_STAGES || share == SMALLEST_SHARE {
+            return Ok(TreeSolve {
+                loads,
+                tree,
+                report,
+                accuracy: ForceAccuracy {
+                    asked: accuracy,
+                    condition_estimate: arnoldi,
+                    amplification: residual_amplification,
+                    operator_amplification,
+                    tolerance,
+                    operator_accuracy: share,
+                    error_estimate,
+                    stages: stage,
+                },
+                iterations: work.iterations,
+                cycles: work.cycles,
+                history: work.history,
+            });
+        }
+        assumed_operator = assumed_operator.max(CONDITION_MARGIN * operator_amplification);
+        assumed_residual = assumed_residual.max(CONDITION_MARGIN * residual_amplification);
+    }
+}
