@@ -221,7 +221,9 @@ pub fn solve_resistance(
                     velocities,
                     reason,
                 )?;
-                stats.solve_seconds = start.elapsed().as_secs_f64();
+                // The tree's build and control count as set-up.
+                stats.solve_seconds = start.elapsed().as_secs_f64() - solve.setup_seconds;
+                stats.setup_seconds += solve.setup_seconds;
                 (stats.iterations, stats.cycles, stats.residual_history) =
                     (solve.iterations, solve.cycles, solve.history);
                 stats.far_field = Some(solve.report);

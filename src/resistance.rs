@@ -61,8 +61,9 @@ use crate::operator::far_field::{AccuracyControl, FarFieldReport};
 use crate::operator::{Blocks, TreeMobility};
 use crate::particles::Particles;
 use crate::precondition::ResistancePreconditioner;
-use crate::solver::{self, GmresInfo, GmresParams};
+use crate::solver::{self, GmresInfo, GmresParams, LinearOperator};
 use serde::Serialize;
+use std::time::Instant;
 
 /// The residual's amplification `a` the first stage assumes: about 90 at
 /// 4000 spheres and 200 at 2·10⁴ in random clouds at volume fraction 10%
@@ -83,6 +84,23 @@ pub const REFERENCE_ORDER_STEP: u8 = 2;
 /// measured error is then good to about this fraction, which is all an
 /// estimate needs, in a few iterations.
 pub const CORRECTION_TOLERANCE: f64 = 0.1;
+
+/// The accuracy asked of the tree in the correction solves: with the
+/// forces' error per unit of it about 1 to 10 (`b`, module
+/// documentation), the corrections are then good to about 1%, well within
+/// their tolerance [`CORRECTION_TOLERANCE`]. At 2·10⁴ spheres and θ = 0.5
+/// the order this takes (5) costs 30% less per product than the solve's
+/// (9, for 5e-5).
+const CORRECTION_OPERATOR_ACCURACY: f64 = 1e-3;
+
+/// The order the looser trees of a [`Ladder`] start their search from.
+const LOWEST_ORDER: u8 = 1;
+
+/// A [`Ladder`]'s accuracies step by this factor.
+const RUNG_FACTOR: f64 = 10.0;
+
+/// The loosest accuracy of a [`Ladder`]'s trees.
+const LOOSEST_RUNG: f64 = 1e-2;
 
 /// Stages at most; a stage after the first is needed only when the
 /// measured amplifications exceed the assumed ones, and each stage assumes
@@ -133,12 +151,62 @@ pub struct TreeSolve {
     pub report: FarFieldReport,
     /// How the accuracy was met.
     pub accuracy: ForceAccuracy,
+    /// Building the tree and its accuracy control's exact sums.
+    pub setup_seconds: f64,
     /// Iterations over all stages, corrections included.
     pub iterations: usize,
     /// Restart cycles over all stages.
     pub cycles: usize,
     /// The residual history of every stage, one after the other.
     pub history: Vec<f64>,
+}
+
+/// The tree of a stage at its accuracy and at looser ones (factors of
+/// [`RUNG_FACTOR`] up to [`LOOSEST_RUNG`]), each of the lowest order the
+/// accuracy control finds to meet it, all sharing one set of cells and
+/// lists ([`TreeMobility::with_order`]): the products of an inexact Krylov
+/// solve ([`solver::gmres_relaxed`]) and of the corrections.
+struct Ladder {
+    /// (accuracy met, tree), from the most accurate, every tree of a lower
+    /// order than the one before.
+    rungs: Vec<(f64, TreeMobility)>,
+}
+
+impl Ladder {
+    fn new(tree: &TreeMobility, control: &AccuracyControl, accuracy: f64) -> Self {
+        let mut rungs = vec![(accuracy, tree.with_order(tree.params().order))];
+        let mut level = accuracy * RUNG_FACTOR;
+        while level <= LOOSEST_RUNG {
+            let mut looser = tree.with_order(LOWEST_ORDER);
+            control.meet(&mut looser, level, String::new());
+            if looser.params().order < rungs[rungs.len() - 1].1.params().order {
+                rungs.push((level, looser));
+            }
+            level *= RUNG_FACTOR;
+        }
+        Self { rungs }
+    }
+
+    /// The cheapest tree within relative error `accuracy` (the most
+    /// accurate if none is).
+    fn within(&self, accuracy: f64) -> &TreeMobility {
+        let rung = self.rungs.iter().rev().find(|(met, _)| *met <= accuracy);
+        &rung.unwrap_or(&self.rungs[0]).1
+    }
+}
+
+impl LinearOperator for Ladder {
+    fn dim(&self) -> usize {
+        self.rungs[0].1.dim()
+    }
+
+    fn apply(&self, x: &[f64], y: &mut [f64]) {
+        self.rungs[0].1.apply(x, y);
+    }
+
+    fn apply_within(&self, x: &[f64], y: &mut [f64], accuracy: f64) {
+        self.within(accuracy).apply(x, y);
+    }
 }
 
 /// GMRES's work over the stages and corrections.
@@ -178,8 +246,10 @@ pub fn solve_on_tree(
         (OPERATOR_AMPLIFICATION_PRIOR, RESIDUAL_AMPLIFICATION_PRIOR);
     // GMRES multiplies arbitrary Krylov vectors: the control checks a
     // pseudo-random load as well as the velocities.
+    let start = Instant::now();
     let (mut tree, control) =
         AccuracyControl::build(p, blocks, operator_share(assumed_operator), &[velocities]);
+    let setup_seconds = start.elapsed().as_secs_f64();
     let mut loads = vec![0.0; velocities.len()];
     let mut work = Work::default();
     let (mut arnoldi, mut residual_amplification, mut operator_amplification) =
@@ -205,7 +275,8 @@ pub fn solve_on_tree(
             tolerance,
             ..gmres.clone()
         };
-        let info = solver::gmres(&tree, pre, velocities, &mut loads, &params)?;
+        let ladder = Ladder::new(&tree, &control, share);
+        let info = solver::gmres_relaxed(&ladder, pre, velocities, &mut loads, &params, share)?;
         work.add(&info);
         work.history.extend_from_slice(&info.history);
         if let Some(s) = info.singular_values {
@@ -224,8 +295,10 @@ pub fn solve_on_tree(
             .map(|(h, l)| h - l)
             .collect();
         let f_norm = solver::norm(&loads);
-        let delta = correct(&tree, &residual, &mut work)?;
-        let delta_operator = correct(&tree, &operator_error, &mut work)?;
+        // The corrections need a tenth of their size: a cheaper tree does.
+        let cheap = ladder.within(CORRECTION_OPERATOR_ACCURACY);
+        let delta = correct(cheap, &residual, &mut work)?;
+        let delta_operator = correct(cheap, &operator_error, &mut work)?;
         let (delta_norm, delta_operator_norm) =
             (solver::norm(&delta), solver::norm(&delta_operator));
         let relative_residual = solver::norm(&residual) / u_norm;
@@ -259,6 +332,7 @@ pub fn solve_on_tree(
                     error_estimate,
                     stages: stage,
                 },
+                setup_seconds,
                 iterations: work.iterations,
                 cycles: work.cycles,
                 history: work.history,

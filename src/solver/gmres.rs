@@ -149,6 +149,41 @@ pub fn gmres<A: LinearOperator, P: Preconditioner>(
     x: &mut [f64],
     params: &GmresParams,
 ) -> Result<GmresInfo, SolverError> {
+    solve(a, p, b, x, params, None)
+}
+
+/// The relative error a relaxed product may have at most.
+const RELAXATION_CAP: f64 = 1e-2;
+
+/// [`gmres`] as an inexact Krylov method: the product of an iteration whose
+/// relative residual estimate is `ρ` may have relative error
+/// `η = clamp(ε / ρ, ε, 10⁻²)` ([`LinearOperator::apply_within`]), `ε`
+/// the operator's accuracy `accuracy`. The later a Krylov vector, the less
+/// it weighs in the solution (its coefficient is of the order of the
+/// residual when it entered), so its product may be as much less accurate
+/// (Bouras & Frayssé, SIAM J. Matrix Anal. Appl. 26, 2005; Simoncini &
+/// Szyld, SIAM J. Sci. Comput. 25, 2003). Every cycle still begins, and the
+/// solve still ends, with the true residual of the accurate operator, so a
+/// solve that relaxed too much runs another cycle rather than stop short.
+pub fn gmres_relaxed<A: LinearOperator, P: Preconditioner>(
+    a: &A,
+    p: &P,
+    b: &[f64],
+    x: &mut [f64],
+    params: &GmresParams,
+    accuracy: f64,
+) -> Result<GmresInfo, SolverError> {
+    solve(a, p, b, x, params, Some(accuracy))
+}
+
+fn solve<A: LinearOperator, P: Preconditioner>(
+    a: &A,
+    p: &P,
+    b: &[f64],
+    x: &mut [f64],
+    params: &GmresParams,
+    relaxation: Option<f64>,
+) -> Result<GmresInfo, SolverError> {
     let n = a.dim();
     assert_eq!(b.len(), n, "right-hand side length");
     assert_eq!(x.len(), n, "initial guess length");
@@ -228,7 +263,13 @@ pub fn gmres<A: LinearOperator, P: Preconditioner>(
                 break;
             }
             p.apply(&basis[k], &mut z);
-            a.apply(&z, &mut w);
+            match relaxation {
+                None => a.apply(&z, &mut w),
+                Some(base) => {
+                    let rho = g[k].abs() / b_norm;
+                    a.apply_within(&z, &mut w, (base / rho).min(RELAXATION_CAP).max(base));
+                }
+            }
             for i in 0..=k {
                 let h = dot(&w, &basis[i]);
                 hessenberg[i][k] = h;

@@ -5,7 +5,7 @@
 pub mod gmres;
 pub mod lu;
 
-pub use gmres::{GmresInfo, GmresParams, gmres};
+pub use gmres::{GmresInfo, GmresParams, SingularValues, gmres, gmres_relaxed};
 pub use lu::DenseLu;
 
 /// A square linear map applied without forming its matrix.
@@ -14,6 +14,14 @@ pub trait LinearOperator: Sync {
     fn dim(&self) -> usize;
     /// `y = A x`; `y` is overwritten.
     fn apply(&self, x: &[f64], y: &mut [f64]);
+    /// `y ≈ A x` with relative error up to `accuracy`, for operators that
+    /// are approximations to begin with and can be made cheaper (the tree):
+    /// an inexact Krylov method ([`gmres::gmres_relaxed`]) asks for less as
+    /// its residual falls. By default, the operator as it is.
+    fn apply_within(&self, x: &[f64], y: &mut [f64], accuracy: f64) {
+        let _ = accuracy;
+        self.apply(x, y);
+    }
 }
 
 /// A right preconditioner `P ≈ A⁻¹`: GMRES solves `A P u = b`, `x = P u`, so

@@ -104,15 +104,15 @@ pub struct TreeMobility {
     /// The expansions' index tables of `params.order`.
     plan: Arc<Plan>,
     /// Sorted centres and radii.
-    x: Vec<[f64; 3]>,
-    a: Vec<f64>,
+    x: Arc<Vec<[f64; 3]>>,
+    a: Arc<Vec<f64>>,
     /// The cells, their expansion centres and reaches at these positions.
-    nodes: Vec<Node>,
+    nodes: Arc<Vec<Node>>,
     /// Every leaf's spheres as the vector loop of the direct sum reads
     /// them, laid out by `structure.slots`.
-    source_blocks: Vec<SourceBlock>,
+    source_blocks: Arc<Vec<SourceBlock>>,
     /// Overlapping pairs, by sorted index: summed with the exact forms.
-    overlaps: OverlapLists,
+    overlaps: Arc<OverlapLists>,
 }
 
 /// A target's velocity and angular velocity.
@@ -170,11 +170,11 @@ impl TreeMobility {
                 slots,
             }),
             plan: Arc::new(Plan::new(usize::from(params.order))),
-            x,
-            a,
-            nodes,
-            source_blocks,
-            overlaps,
+            x: Arc::new(x),
+            a: Arc::new(a),
+            nodes: Arc::new(nodes),
+            source_blocks: Arc::new(source_blocks),
+            overlaps: Arc::new(overlaps),
         }
     }
 
@@ -204,18 +204,39 @@ impl TreeMobility {
             "refit keeps the spheres"
         );
         let (x, a) = sorted_spheres(particles, &structure.order);
-        let mut nodes = self.nodes.clone();
+        let mut nodes = self.nodes.to_vec();
         fit_nodes(&mut nodes, &x, &a);
         Self {
             blocks: self.blocks,
             params: self.params,
             structure: Arc::clone(structure),
             plan: Arc::clone(&self.plan),
-            source_blocks: pack_sources(&structure.slots, &x, &a),
-            overlaps: overlap_lists(&x, &a),
-            x,
-            a,
-            nodes,
+            source_blocks: Arc::new(pack_sources(&structure.slots, &x, &a)),
+            overlaps: Arc::new(overlap_lists(&x, &a)),
+            x: Arc::new(x),
+            a: Arc::new(a),
+            nodes: Arc::new(nodes),
+        }
+    }
+
+    /// The same tree with expansions of order `order`, sharing this one's
+    /// cells, lists and spheres: what an inexact Krylov method multiplies
+    /// with when a product may be less accurate (crate::resistance).
+    pub fn with_order(&self, order: u8) -> Self {
+        let order = order.min(MAX_ORDER);
+        Self {
+            blocks: self.blocks,
+            params: TreeParams {
+                order,
+                ..self.params
+            },
+            structure: Arc::clone(&self.structure),
+            plan: Arc::new(Plan::new(usize::from(order))),
+            x: Arc::clone(&self.x),
+            a: Arc::clone(&self.a),
+            nodes: Arc::clone(&self.nodes),
+            source_blocks: Arc::clone(&self.source_blocks),
+            overlaps: Arc::clone(&self.overlaps),
         }
     }
 
