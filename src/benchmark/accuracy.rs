@@ -8,6 +8,7 @@ use sediment::operator::{
     Blocks, DirectMobility, StageSeconds, TreeCounts, TreeMobility, TreeParams,
 };
 use sediment::problem::solve;
+use sediment::resistance::ForceAccuracy;
 use sediment::scene::{FarField, Method};
 use sediment::solver::LinearOperator;
 
@@ -267,14 +268,19 @@ pub fn gmres_tolerance(n: usize, fraction: f64, tolerances: &[f64]) -> Vec<Toler
 pub struct TreeSolvePoint {
     pub accuracy: f64,
     pub theta: f64,
+    pub order: u8,
     pub iterations: usize,
     pub seconds: f64,
+    /// How the solve met the accuracy: tolerance and tree accuracy chosen,
+    /// amplifications, estimate.
+    pub force_accuracy: ForceAccuracy,
     /// ‖F − F_LU‖/‖F_LU‖.
     pub error: f64,
 }
 
-/// The resistance problem (3N) by GMRES with the tree at each accuracy,
-/// against LU's forces: what the tree's accuracy buys in the forces.
+/// The resistance problem (3N) by GMRES with the tree at each accuracy of
+/// the forces, against LU's forces: whether the forces meet it, and how
+/// the solve chose its tolerance and the tree's accuracy.
 pub fn tree_resistance(n: usize, fraction: f64, accuracies: &[f64]) -> (f64, Vec<TreeSolvePoint>) {
     let (scene, mut options) = rigid_motion_problem(n, fraction, false);
     let (reference, lu_seconds) = timed(|| solve(&scene, &options));
@@ -289,14 +295,12 @@ pub fn tree_resistance(n: usize, fraction: f64, accuracies: &[f64]) -> (f64, Vec
             options.solver.accuracy = accuracy;
             let (solution, seconds) = timed(|| solve(&scene, &options));
             let solution = solution.ok()?;
+            let far = solution.stats.far_field.as_ref();
             Some(TreeSolvePoint {
                 accuracy,
-                theta: solution
-                    .stats
-                    .far_field
-                    .as_ref()
-                    .and_then(|f| f.theta)
-                    .unwrap_or(f64::NAN),
+                theta: far.and_then(|f| f.theta).unwrap_or(f64::NAN),
+                order: far.and_then(|f| f.order).unwrap_or(0),
+                force_accuracy: solution.stats.force_accuracy.clone()?,
                 iterations: solution.stats.iterations,
                 seconds,
                 error: relative_error(&solution.loads, &reference.loads),

@@ -82,12 +82,12 @@ impl Sets {
             gmres_3n: vec![10_000, 20_000],
             gmres_6n: vec![5_000, 10_000],
             tree_with_lu: vec![2000, 4000],
-            tree_gmres: vec![20_000, 50_000],
+            tree_gmres: vec![20_000, 100_000],
             fraction: 0.1,
             fractions: vec![0.01, 0.1, 0.3],
             fraction_sizes: vec![100, 300, 1000, 3000, 10_000],
             tree_solve_n: 4000,
-            tree_accuracies: vec![1e-2, 1e-3, 1e-4, 1e-5],
+            tree_accuracies: vec![1e-2, 1e-3, 1e-4, 1e-5, 1e-6],
             tolerance_n: 1000,
             tolerances: vec![1e-2, 1e-3, 1e-4, 1e-5, 1e-6, 1e-8, 1e-10, 1e-12],
             accuracy_n: 100_000,
@@ -265,7 +265,7 @@ fn resistance_section(r: &mut Report, sets: &Sets, machine: &Machine) -> Result<
     warm_up();
     let fraction = sets.fraction;
     let mut rows: Vec<SolveRow> = Vec::new();
-    use SolverPath::{GmresDirect, GmresTree, Lu};
+    use SolverPath::{GmresDirect, GmresTree, GmresTreeTight, Lu};
     for (rotation, lu, gmres) in [
         (false, &sets.lu_3n, &sets.gmres_3n),
         (true, &sets.lu_6n, &sets.gmres_6n),
@@ -289,7 +289,7 @@ fn resistance_section(r: &mut Report, sets: &Sets, machine: &Machine) -> Result<
         }
         if !rotation {
             for &n in sets.tree_gmres.iter().filter(|n| !gmres.contains(n)) {
-                rows.extend(compare(n, fraction, false, &[GmresTree]));
+                rows.extend(compare(n, fraction, false, &[GmresTreeTight, GmresTree]));
             }
         }
     }
@@ -298,17 +298,21 @@ fn resistance_section(r: &mut Report, sets: &Sets, machine: &Machine) -> Result<
          fraction {:.0}%, every sphere moving down at unit speed (and, for 6N, \
          spinning at 0.1 about x). Each time is one whole `problem::solve` call: \
          LU = dense assembly (the set-up) + faer factorisation + solve; GMRES = \
-         set-up (the operator, with the tree's accuracy control, and the \
-         preconditioner: above 64 spheres the two-level one, whose coarse \
-         matrix takes a scalar pass over all pairs) + iterations to a relative residual of {:.0e} \
-         (direct sum), or of the tree's accuracy 1e-3 (tree; its residual is \
-         that of the tree's own operator). Memory is the \
+         set-up (the operator, with the tree's build and accuracy control, and \
+         the preconditioner: above 64 spheres the two-level one, whose coarse \
+         matrix takes a vectorised pass over all pairs) + iterations, to a \
+         relative residual of {:.0e} on the direct sum, or on the tree until \
+         its estimate of the forces' relative error (`estimate`) is within the \
+         asked 1e-3 or 1e-6 (src/resistance.rs: it chooses the GMRES tolerance \
+         and the tree's accuracy, and refines once; its residual is that of the \
+         tree's own operator). Memory is the \
          peak heap memory the call allocated beyond what existed before it \
          (every allocation is counted, after a warm-up LU so that faer's \
          per-thread packing buffers, about 1 GB of address space it never \
          touches in full, are not). `error` is ‖F − F_ref‖/‖F_ref‖ against \
          LU on the same cloud, or (marked †) against GMRES on the direct sum at \
-         1e-10 where LU did not run.",
+         1e-10 where LU did not run, or (marked ‡) against the tree's forces to \
+         1e-6 where neither ran.",
         fraction * 100.0,
         super::resistance::GMRES_TOLERANCE
     ));
@@ -321,6 +325,7 @@ fn resistance_section(r: &mut Report, sets: &Sets, machine: &Machine) -> Result<
                 row.path.label().into(),
                 secs(row.seconds),
                 secs(row.setup_seconds),
+                secs(row.solve_seconds),
                 if row.path == SolverPath::Lu {
                     "—".into()
                 } else {
@@ -331,8 +336,10 @@ fn resistance_section(r: &mut Report, sets: &Sets, machine: &Machine) -> Result<
                 match row.error {
                     None => "—".into(),
                     Some((e, SolverPath::Lu)) => sci(e),
-                    Some((e, _)) => format!("{} †", sci(e)),
+                    Some((e, SolverPath::GmresDirect)) => format!("{} †", sci(e)),
+                    Some((e, _)) => format!("{} ‡", sci(e)),
                 },
+                row.error_estimate.map_or("—".into(), sci),
             ]
         })
         .collect();
@@ -343,10 +350,12 @@ fn resistance_section(r: &mut Report, sets: &Sets, machine: &Machine) -> Result<
             "path",
             "seconds",
             "of which set-up",
+            "of which iterations",
             "GMRES iterations",
             "residual",
             "memory MiB",
             "error",
+            "estimate",
         ],
         &table,
     );
@@ -797,15 +806,18 @@ fn accuracy_section(
     )?;
 
     r.text(&format!(
-        "In a resistance solve the tree's error is amplified: GMRES solves the \
-         tree's own system, and `M⁻¹` multiplies the operator's error by up to the \
-         mobility's condition number (hundreds for a 10% cloud, whose collective \
-         settling mode has eigenvalue ~N^(2/3)). The accuracy control therefore \
-         checks the tree on a pseudo-random load too (Krylov vectors are \
-         arbitrary), where its relative error is an order of magnitude above \
-         that on settling loads, so θ falls well below the settling loads' \
-         choice of the table above. Forces of the rigid-motion problem (3N, \
-         N = {}, volume fraction {:.0}%) against LU's, for each asked accuracy:",
+        "In a resistance solve the tree's error and GMRES's residual are both \
+         amplified in the forces, the residual most (it lies along the slow, \
+         collective modes: about a hundred times for a 10% cloud of a few \
+         thousand spheres). `accuracy` is therefore the forces' relative error \
+         (src/resistance.rs): the solve measures both amplifications as it goes \
+         (`a` of the residual, `b` of the tree's sampled error, each by a \
+         correction solve, which then refines the forces), chooses from them \
+         the GMRES tolerance and the tree's accuracy, and stops when its \
+         estimate of the error is within the asked accuracy; κ is the Arnoldi \
+         estimate of the preconditioned operator's condition number. Forces of \
+         the rigid-motion problem (3N, N = {}, volume fraction {:.0}%) against \
+         LU's, for each asked accuracy:",
         sets.tree_solve_n,
         sets.fraction * 100.0
     ));
@@ -814,30 +826,44 @@ fn accuracy_section(
     let table: Vec<Vec<String>> = points
         .iter()
         .map(|p| {
+            let f = &p.force_accuracy;
             vec![
                 sci(p.accuracy),
-                format!("{:.3}", p.theta),
+                format!("{:.1}", p.theta),
+                p.order.to_string(),
+                sci(f.tolerance),
+                sci(f.operator_accuracy),
+                format!("{:.0}", f.amplification),
+                format!("{:.1}", f.operator_amplification),
+                format!("{:.0}", f.condition_estimate),
+                f.stages.to_string(),
                 p.iterations.to_string(),
                 secs(p.seconds),
+                sci(f.error_estimate),
                 sci(p.error),
             ]
         })
         .collect();
     r.table(
         &[
-            "accuracy",
+            "asked",
             "θ",
+            "order",
+            "GMRES tolerance",
+            "tree accuracy",
+            "a",
+            "b",
+            "κ",
+            "stages",
             "GMRES iterations",
             "seconds",
+            "estimate",
             "force error vs LU",
         ],
         &table,
     );
     r.text(&format!(
-        "(LU: {} s.) For resistance problems the direct sum is the accurate \
-         path as far as it reaches (its errors against LU are in the first \
-         table); with the tree, ask for an accuracy well below the force error \
-         wanted.",
+        "(LU: {} s.) The iterations include the two correction solves.",
         secs(lu_seconds)
     ));
 

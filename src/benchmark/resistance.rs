@@ -14,7 +14,11 @@ use sediment::solver::lu::DenseLu;
 pub enum Path {
     Lu,
     GmresDirect,
+    /// The tree, forces to 1e-3.
     GmresTree,
+    /// The tree, forces to 1e-6: the reference of the 1e-3 row where
+    /// neither LU nor the direct sum runs.
+    GmresTreeTight,
 }
 
 impl Path {
@@ -22,8 +26,21 @@ impl Path {
         match self {
             Path::Lu => "dense LU",
             Path::GmresDirect => "GMRES, direct sum",
-            Path::GmresTree => "GMRES, tree (accuracy 1e-3)",
+            Path::GmresTree => "GMRES, tree (forces to 1e-3)",
+            Path::GmresTreeTight => "GMRES, tree (forces to 1e-6)",
         }
+    }
+
+    /// The accuracy asked of the forces on the tree.
+    fn accuracy(self) -> f64 {
+        match self {
+            Path::GmresTreeTight => 1e-6,
+            _ => 1e-3,
+        }
+    }
+
+    fn tree(self) -> bool {
+        matches!(self, Path::GmresTree | Path::GmresTreeTight)
     }
 }
 
@@ -37,13 +54,19 @@ pub struct SolveRow {
     /// Of which set-up: dense assembly, or the operator (with the tree's
     /// accuracy control) and the preconditioner.
     pub setup_seconds: f64,
+    /// Of which the factorisation and solve, or the GMRES iterations (with
+    /// the tree's corrections).
+    pub solve_seconds: f64,
+    /// The tree's own estimate of its forces' relative error.
+    pub error_estimate: Option<f64>,
     pub iterations: usize,
     /// True relative residual of the solved system.
     pub residual: f64,
     /// Memory the solve added at its peak, MiB.
     pub peak_mib: f64,
     /// ‖F − F_ref‖/‖F_ref‖ against the first path solved on the same cloud
-    /// (LU, else GMRES on the direct sum at 1e-10), and which that was.
+    /// (LU, else GMRES on the direct sum at 1e-10, else the tree at 1e-6),
+    /// and which that was.
     pub error: Option<(f64, Path)>,
 }
 
@@ -66,12 +89,12 @@ pub fn compare(n: usize, fraction: f64, rotation: bool, paths: &[Path]) -> Vec<S
         } else {
             Method::Gmres
         };
-        options.solver.far_field = if path == Path::GmresTree {
+        options.solver.far_field = if path.tree() {
             FarField::Tree
         } else {
             FarField::Exact
         };
-        options.solver.accuracy = 1e-3;
+        options.solver.accuracy = path.accuracy();
         let probe = HeapProbe::start();
         let (solution, seconds) = timed(|| solve(&scene, &options));
         let peak_mib = probe.peak_mib();
@@ -88,6 +111,12 @@ pub fn compare(n: usize, fraction: f64, rotation: bool, paths: &[Path]) -> Vec<S
             path,
             seconds,
             setup_seconds: solution.stats.setup_seconds,
+            solve_seconds: solution.stats.solve_seconds,
+            error_estimate: solution
+                .stats
+                .force_accuracy
+                .as_ref()
+                .map(|f| f.error_estimate),
             iterations: solution.stats.iterations,
             residual: solution.stats.residual,
             peak_mib,
@@ -175,6 +204,8 @@ mod tests {
             path,
             seconds,
             setup_seconds: 0.0,
+            solve_seconds: 0.0,
+            error_estimate: None,
             iterations: 0,
             residual: 0.0,
             peak_mib: 0.0,
