@@ -305,7 +305,10 @@ impl Mobility {
 
     /// `M F = U`: the forces (and torques) on the fluid that give the
     /// spheres velocities `U` (and angular velocities `W`), by GMRES (the
-    /// matrix-free operator) or dense LU.
+    /// matrix-free operator) or dense LU. On exact sums GMRES stops at
+    /// `tolerance`; on the tree the forces meet the `accuracy` the
+    /// operator was made with, and the solve chooses its own tolerance
+    /// (`info["force_accuracy"]` says which, and its error estimate).
     #[pyo3(signature = (U, W=None, method="gmres", tolerance=1e-10, max_iterations=1000))]
     #[allow(non_snake_case)]
     fn solve<'py>(

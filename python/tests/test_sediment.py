@@ -126,6 +126,25 @@ def test_the_tree_meets_its_accuracy_on_a_large_cloud():
     assert relative(U, exact) <= 1e-3
 
 
+def test_forces_on_the_tree_meet_the_asked_accuracy():
+    # Random points at least 2.2 apart (no overlaps), every sphere falling:
+    # on the tree, accuracy is that of the forces solved for, against LU.
+    rng = np.random.default_rng(12)
+    x = np.empty((0, 3))
+    while len(x) < 1200:
+        p = rng.uniform(-25, 25, 3)
+        if len(x) == 0 or np.min(np.linalg.norm(x - p, axis=1)) >= 2.2:
+            x = np.vstack([x, p])
+    U = np.tile([0.0, 0.0, -1.0], (len(x), 1))
+    exact = sediment.Mobility(x, far_field="exact").solve(U, method="lu")
+    tree = sediment.Mobility(x, far_field="tree", accuracy=1e-4)
+    F = tree.solve(U)
+    report = tree.info["force_accuracy"]
+    assert report["asked"] == 1e-4
+    assert report["error_estimate"] <= 1e-4
+    assert relative(F, exact) <= 1e-4
+
+
 @pytest.mark.parametrize(
     "call, argument",
     [

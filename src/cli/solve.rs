@@ -114,6 +114,29 @@ pub fn run(args: SolveArgs) -> Result<(), Error> {
     if let Some(text) = cloud_reynolds.and_then(cloud::cloud_reynolds_warning) {
         say!("warning: {text}");
     }
+    if let Some(f) = &solution.stats.force_accuracy {
+        say!(
+            "forces to {:e}: estimated error {:.1e} (GMRES tolerance {:.1e} and tree accuracy \
+             {:.1e}, chosen for a residual amplified {:.0} times and a tree error {:.1} times; \
+             condition estimate {:.0}; {} stage{})",
+            f.asked,
+            f.error_estimate,
+            f.tolerance,
+            f.operator_accuracy,
+            f.amplification,
+            f.operator_amplification,
+            f.condition_estimate,
+            f.stages,
+            if f.stages == 1 { "" } else { "s" }
+        );
+        if f.error_estimate > f.asked {
+            say!(
+                "warning: the estimated error of the forces exceeds the asked accuracy {:e} \
+                 (the tree could not be made accurate enough): use --far-field exact",
+                f.asked
+            );
+        }
+    }
 
     if let Some(path) = &args.summary {
         let mut summary = SolveSummary::new(&scene, &options, &solution, threads);
