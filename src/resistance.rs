@@ -294,7 +294,10 @@ pub fn solve_on_tree(
             .zip(&residual)
             .map(|(h, l)| h - l)
             .collect();
+        // Sizes relative to the forces (zero forces, from zero velocities,
+        // are exact).
         let f_norm = solver::norm(&loads);
+        let relative = |x: f64| if f_norm > 0.0 { x / f_norm } else { 0.0 };
         // The corrections need a tenth of their size: a cheaper tree does.
         let cheap = ladder.within(CORRECTION_OPERATOR_ACCURACY);
         let delta = correct(cheap, &residual, &mut work)?;
@@ -304,18 +307,19 @@ pub fn solve_on_tree(
         let relative_residual = solver::norm(&residual) / u_norm;
         if relative_residual > 0.0 {
             residual_amplification =
-                residual_amplification.max(delta_norm / f_norm / relative_residual);
+                residual_amplification.max(relative(delta_norm) / relative_residual);
         }
         // Per unit of the control's sampled error, the accuracy it is asked.
         let sampled = report
             .estimated_error
             .unwrap_or(share)
             .max(f64::MIN_POSITIVE);
-        operator_amplification = operator_amplification.max(delta_operator_norm / f_norm / sampled);
+        operator_amplification =
+            operator_amplification.max(relative(delta_operator_norm) / sampled);
         for ((f, d), e) in loads.iter_mut().zip(&delta).zip(&delta_operator) {
             *f += d + e;
         }
-        let error_estimate = CORRECTION_TOLERANCE * (delta_norm + delta_operator_norm) / f_norm
+        let error_estimate = CORRECTION_TOLERANCE * relative(delta_norm + delta_operator_norm)
             + operator_amplification * reference_error;
         if error_estimate <= accuracy || stage == MAX_STAGES || share == SMALLEST_SHARE {
             return Ok(TreeSolve {
