@@ -109,9 +109,10 @@ const MAX_STAGES: usize = 5;
 
 /// The amplifications a later stage assumes are the measured ones times
 /// this, for the spread of the measurement from stage to stage.
-const CONDITION_MARGIN: f64 = 1.25;
+const AMPLIFICATION_MARGIN: f64 = 1.25;
 
-/// The smallest accuracy asked of the operator: below it the tree's sums lose more to rounding than they gain
+/// The smallest accuracy asked of the operator: below it the tree's sums
+/// lose more to rounding than they gain
 /// ([`crate::operator::tree::MAX_ORDER`]).
 const SMALLEST_SHARE: f64 = 1e-12;
 
@@ -284,11 +285,9 @@ pub fn solve_on_tree(
         }
         // r = U − M̃_p F̃ and e = (M̃_p − M̃_{p+2}) F̃, and their corrections.
         let residual = solver::residual(&tree, &loads, velocities);
-        let order = tree.params().order;
-        tree.set_order(order.saturating_add(REFERENCE_ORDER_STEP));
-        let reference_error = control.sampled_error(&tree);
-        let reference = solver::residual(&tree, &loads, velocities);
-        tree.set_order(order);
+        let finer = tree.with_order(tree.params().order.saturating_add(REFERENCE_ORDER_STEP));
+        let reference_error = control.sampled_error(&finer);
+        let reference = solver::residual(&finer, &loads, velocities);
         let operator_error: Vec<f64> = reference
             .iter()
             .zip(&residual)
@@ -342,7 +341,7 @@ pub fn solve_on_tree(
                 history: work.history,
             });
         }
-        assumed_operator = assumed_operator.max(CONDITION_MARGIN * operator_amplification);
-        assumed_residual = assumed_residual.max(CONDITION_MARGIN * residual_amplification);
+        assumed_operator = assumed_operator.max(AMPLIFICATION_MARGIN * operator_amplification);
+        assumed_residual = assumed_residual.max(AMPLIFICATION_MARGIN * residual_amplification);
     }
 }
