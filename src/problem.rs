@@ -75,8 +75,8 @@ pub struct SolveStats {
     pub preconditioner: String,
     /// The far field used, why, and (for the tree) its parameters and error.
     pub far_field: Option<FarFieldReport>,
-    /// For a resistance solve on the tree: the condition estimate, the
-    /// tolerance and operator accuracy chosen from it, and the error bound.
+    /// For a resistance solve on the tree: the measured amplifications, the
+    /// tolerance and tree accuracy chosen from them, and the error estimate.
     pub force_accuracy: Option<ForceAccuracy>,
 }
 

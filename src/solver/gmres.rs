@@ -74,7 +74,8 @@ pub struct SingularValues {
 
 impl SingularValues {
     /// `σ_max / σ_min`: the 2-norm condition number estimate. The relative
-    /// error of the solution is at most this times the relative residual.
+    /// error of the preconditioned unknowns is at most this times the
+    /// relative residual (that of `x = P u` may be larger, by up to `κ(P)`).
     pub fn condition(&self) -> f64 {
         self.max / self.min
     }
