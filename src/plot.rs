@@ -105,6 +105,45 @@ impl LinePlot {
         Ok([svg, png])
     }
 
+    /// Writes `plots` side by side, `columns` to a row, as one figure
+    /// `stem`.svg and `stem`.png; returns the two paths.
+    pub fn save_grid(
+        plots: &[LinePlot],
+        columns: usize,
+        stem: &Path,
+    ) -> Result<[PathBuf; 2], Error> {
+        register_fonts();
+        let grid = (plots.len().div_ceil(columns), columns);
+        let size = (620 * grid.1 as u32, 430 * grid.0 as u32);
+        let svg = stem.with_extension("svg");
+        let png = stem.with_extension("png");
+        Self::draw_grid(plots, grid, SVGBackend::new(&svg, size).into_drawing_area())
+            .map_err(plot_error(&svg))?;
+        Self::draw_grid(
+            plots,
+            grid,
+            BitMapBackend::new(&png, size).into_drawing_area(),
+        )
+        .map_err(plot_error(&png))?;
+        Ok([svg, png])
+    }
+
+    fn draw_grid<DB: DrawingBackend>(
+        plots: &[LinePlot],
+        grid: (usize, usize),
+        root: DrawingArea<DB, Shift>,
+    ) -> Result<(), Box<dyn std::error::Error>>
+    where
+        DB::ErrorType: 'static,
+    {
+        root.fill(&WHITE)?;
+        for (plot, area) in plots.iter().zip(root.split_evenly(grid)) {
+            plot.draw_into(&area)?;
+        }
+        root.present()?;
+        Ok(())
+    }
+
     fn draw<DB: DrawingBackend>(
         &self,
         root: DrawingArea<DB, Shift>,
@@ -113,6 +152,19 @@ impl LinePlot {
         DB::ErrorType: 'static,
     {
         root.fill(&WHITE)?;
+        self.draw_into(&root)?;
+        root.present()?;
+        Ok(())
+    }
+
+    /// Draws the plot into `root` (already filled).
+    fn draw_into<DB: DrawingBackend>(
+        &self,
+        root: &DrawingArea<DB, Shift>,
+    ) -> Result<(), Box<dyn std::error::Error>>
+    where
+        DB::ErrorType: 'static,
+    {
         let points = || self.series.iter().flat_map(|s| s.points.iter().copied());
         let finite = |v: f64, log: bool| v.is_finite() && (!log || v > 0.0);
         let (mut x0, mut x1, mut y0, mut y1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
@@ -133,13 +185,11 @@ impl LinePlot {
         let ((x0, x1), (y0, y1)) = (pad(x0, x1, self.log_x), pad(y0, y1, self.log_y));
         let log = |lo: f64, hi: f64| (lo..hi).log_scale().with_key_points(one_two_five(lo, hi));
         match (self.log_x, self.log_y) {
-            (true, true) => self.chart(&root, log(x0, x1), log(y0, y1)),
-            (true, false) => self.chart(&root, log(x0, x1), y0..y1),
-            (false, true) => self.chart(&root, x0..x1, log(y0, y1)),
-            (false, false) => self.chart(&root, x0..x1, y0..y1),
-        }?;
-        root.present()?;
-        Ok(())
+            (true, true) => self.chart(root, log(x0, x1), log(y0, y1)),
+            (true, false) => self.chart(root, log(x0, x1), y0..y1),
+            (false, true) => self.chart(root, x0..x1, log(y0, y1)),
+            (false, false) => self.chart(root, x0..x1, y0..y1),
+        }
     }
 
     fn chart<DB, X, Y>(

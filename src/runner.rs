@@ -10,6 +10,7 @@ use crate::dynamics::model::Model;
 use crate::dynamics::simulation::{Frame, Outcome, Progress, RunOptions, Simulation};
 use crate::error::Error;
 use crate::output::checkpoint::{Checkpoint, Saved, fingerprint};
+use crate::output::diagnostics::{DIAGNOSTICS_HEADER, Origin, write_diagnostics_row};
 use crate::output::frames::{
     AppendFile, FrameFormat, TRAJECTORY_HEADER, VtkSeries, write_csv_frame, write_xyz_frame,
 };
@@ -82,6 +83,7 @@ const LOCK_FILE: &str = ".sediment.lock";
 /// The open frame files of a run.
 struct FrameFiles {
     trajectory: AppendFile,
+    diagnostics: AppendFile,
     xyz: Option<AppendFile>,
     vtk: Option<VtkSeries>,
 }
@@ -107,6 +109,7 @@ pub fn run(request: &RunRequest, observer: &mut dyn Observer) -> Result<serde_js
     let clock = Instant::now();
     let out = &request.out;
     let radius = &scene.particles.radius;
+    let origin = Origin::of(&scene.particles.positions());
     let simulation_ref = &simulation;
     let digest_ref = &digest;
     // The frame callback and the stop check both reach the observer, one
@@ -124,7 +127,7 @@ pub fn run(request: &RunRequest, observer: &mut dyn Observer) -> Result<serde_js
             let result = simulation_ref.advance(
                 &mut progress,
                 |frame, p| {
-                    write_frame(&mut files, frame, radius)?;
+                    write_frame(&mut files, frame, radius, &origin)?;
                     let saved = files.saved(p)?;
                     let on_grid =
                         frame.t == frame.index as f64 * simulation_ref.options.output_interval;
@@ -272,7 +275,12 @@ fn run_fingerprint(request: &RunRequest, simulation: &Simulation) -> Result<Stri
 }
 
 /// The files a run writes into its directory, which a new run replaces.
-const RUN_FILES: [&str; 3] = ["summary.json", "checkpoint.json", "trajectory.xyz"];
+const RUN_FILES: [&str; 4] = [
+    "summary.json",
+    "checkpoint.json",
+    "trajectory.xyz",
+    "diagnostics.csv",
+];
 
 /// A new run: refuses to overwrite one unless `force`, and with `force`
 /// removes every file of the run it replaces, so that no old summary or
@@ -301,6 +309,7 @@ fn start(
     VtkSeries::remove(dir)?;
     let files = FrameFiles {
         trajectory: AppendFile::create(&trajectory, TRAJECTORY_HEADER)?,
+        diagnostics: AppendFile::create(&dir.join("diagnostics.csv"), DIAGNOSTICS_HEADER)?,
         xyz: match request.formats.contains(&FrameFormat::Xyz) {
             true => Some(AppendFile::create(&dir.join("trajectory.xyz"), "")?),
             false => None,
@@ -339,6 +348,7 @@ fn resume(
     };
     let files = FrameFiles {
         trajectory: AppendFile::reopen(&dir.join("trajectory.csv"), saved.trajectory_bytes)?,
+        diagnostics: AppendFile::reopen(&dir.join("diagnostics.csv"), saved.diagnostics_bytes)?,
         xyz,
         vtk: match request.formats.contains(&FrameFormat::Vtk) {
             true => Some(VtkSeries::create(dir, saved.progress.next_frame)?),
@@ -353,19 +363,27 @@ impl FrameFiles {
     /// so that a checkpoint never names bytes the disk does not hold.
     fn saved(&self, progress: &Progress) -> Result<Saved, Error> {
         self.trajectory.sync()?;
+        self.diagnostics.sync()?;
         if let Some(xyz) = &self.xyz {
             xyz.sync()?;
         }
         Ok(Saved {
             progress: progress.clone(),
             trajectory_bytes: self.trajectory.len(),
+            diagnostics_bytes: self.diagnostics.len(),
             xyz_bytes: self.xyz.as_ref().map(AppendFile::len),
         })
     }
 }
 
-fn write_frame(files: &mut FrameFiles, frame: &Frame, radius: &[f64]) -> Result<(), Error> {
+fn write_frame(
+    files: &mut FrameFiles,
+    frame: &Frame,
+    radius: &[f64],
+    origin: &Origin,
+) -> Result<(), Error> {
     write_csv_frame(&mut files.trajectory, frame)?;
+    write_diagnostics_row(&mut files.diagnostics, frame, origin)?;
     if let Some(xyz) = &mut files.xyz {
         write_xyz_frame(xyz, frame, radius)?;
     }

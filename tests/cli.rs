@@ -292,6 +292,7 @@ fn bench_quick_writes_the_whole_report_with_its_plots() {
         "## Speed against error: the far-field tree",
         "## Speed against error: the GMRES tolerance",
         "## Scaling runs: `sediment run`",
+        "## Long cloud runs: cost per cloud radius fallen",
         "## Hard cases",
         "## Against what a user would pick instead",
     ] {

@@ -176,15 +176,14 @@ fn started_beside_a_whole_run(
     (scene, whole, cut, child)
 }
 
-/// `--resume` of the run in `cut` finishes it with the whole run's frames,
-/// byte for byte.
+/// `--resume` of the run in `cut` finishes it with the whole run's frames
+/// and diagnostics, byte for byte.
 fn resume_equals_whole(scene: &str, cut: &Path, whole: &Path) {
     let o = sediment(&["run", scene, "--out", cut.to_str().unwrap(), "--resume"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    assert_eq!(
-        read(&cut.join("trajectory.csv")),
-        read(&whole.join("trajectory.csv"))
-    );
+    for file in ["trajectory.csv", "diagnostics.csv"] {
+        assert_eq!(read(&cut.join(file)), read(&whole.join(file)), "{file}");
+    }
 }
 
 #[test]
@@ -635,4 +634,78 @@ fn a_cloud_beyond_stokes_flow_is_reported_and_warned_about() {
     );
     // A dilute cloud's is about 1.2 N Re (docs/MODEL.md §1): 2.3 here.
     assert!(reported > 1.0 && reported < 4.0, "{reported}");
+}
+
+/// Issue 15: DIR/diagnostics.csv has a row per frame with the contract's
+/// columns first; its centroid, velocity and radius of gyration are those of
+/// the frame's spheres in trajectory.csv (no sphere has left a cloud this
+/// young), and `sediment plot DIR` draws it; a malformed file is an error
+/// naming the file, the line and the column.
+#[test]
+fn diagnostics_follow_the_cloud_and_plot() {
+    let dir = temp("diagnostics");
+    let scene = write_scene(
+        &dir,
+        "[physics]\ninertia = \"overdamped\"\n[run]\nt_end = 0.2\noutput_interval = 0.1\n\
+         [[cloud]]\ncount = 300\ncloud_radius = 20.0\nseed = 3\n",
+    );
+    let out = dir.join("out");
+    let o = sediment(&["run", &scene, "--out", out.to_str().unwrap(), "--plot"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let text = read(&out.join("diagnostics.csv"));
+    let mut lines = text.lines();
+    assert!(lines.next().unwrap().starts_with("t,cx,cy,cz,vx,vy,vz,rg,"));
+    let rows: Vec<Vec<f64>> = lines
+        .map(|r| r.split(',').map(|v| v.parse().unwrap()).collect())
+        .collect();
+    assert_eq!(rows.len(), 3, "a row per frame");
+    let frames: Vec<Vec<f64>> = read(&out.join("trajectory.csv"))
+        .lines()
+        .skip(1)
+        .map(|r| r.split(',').map(|v| v.parse().unwrap()).collect())
+        .collect();
+    for (f, row) in rows.iter().enumerate() {
+        let spheres = &frames[300 * f..300 * (f + 1)];
+        let mean = |c: usize| spheres.iter().map(|r| r[c]).sum::<f64>() / 300.0;
+        let centroid = [mean(2), mean(3), mean(4)];
+        let rg = (spheres
+            .iter()
+            .map(|r| {
+                (0..3)
+                    .map(|d| (r[2 + d] - centroid[d]).powi(2))
+                    .sum::<f64>()
+            })
+            .sum::<f64>()
+            / 300.0)
+            .sqrt();
+        // The same sums in another order: rounding of 300 terms.
+        let close = |a: f64, b: f64| (a - b).abs() <= 1e-12 * (1.0 + b.abs());
+        for d in 0..3 {
+            assert!(close(row[1 + d], centroid[d]), "frame {f} centroid");
+            assert!(close(row[4 + d], mean(5 + d)), "frame {f} velocity");
+        }
+        assert!(close(row[7], rg), "frame {f}: rg {} vs {rg}", row[7]);
+        assert_eq!((row[10], row[11]), (300.0, 0.0), "frame {f}: members, left");
+    }
+    // It falls: the last row has fallen a positive distance in R₀.
+    assert!(rows[0][12] == 0.0 && rows[2][12] > 0.0);
+    for ext in ["svg", "png"] {
+        assert!(out.join(format!("diagnostics.{ext}")).exists());
+    }
+    // A malformed row is named by file, line and column.
+    std::fs::write(
+        out.join("diagnostics.csv"),
+        format!(
+            "{}\n0.0,0,0,0,0,0,x,1,1,1,300,0,0\n",
+            text.lines().next().unwrap()
+        ),
+    )
+    .unwrap();
+    let o = sediment(&["plot", out.to_str().unwrap()]);
+    assert!(!o.status.success());
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        stderr.contains("diagnostics.csv") && stderr.contains(":2") && stderr.contains("vz"),
+        "{stderr}"
+    );
 }

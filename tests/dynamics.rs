@@ -394,3 +394,138 @@ fn a_saved_state_that_cannot_continue_the_run_is_refused() {
         "not finite",
     );
 }
+
+/// The steps accepted and the final frame of `text`, which has a `[run]`
+/// table, run with `integrator`.
+fn run_with(text: &str, integrator: &str) -> (u64, Frame) {
+    let s = scene(&text.replacen(
+        "[run]\n",
+        &format!("[run]\nintegrator = \"{integrator}\"\n"),
+        1,
+    ));
+    let (frames, progress, outcome) = frames_from(&s, None, None);
+    assert_eq!(outcome, Outcome::Finished);
+    (progress.steps.accepted, frames.last().unwrap().clone())
+}
+
+/// Issue 15, contacts that do not set the step: a heavy sphere catches up
+/// with a light one below it and the two fall on in contact. An explicit
+/// step must resolve the spring's relaxation time ~ 1/(k m), so
+/// Dormand–Prince takes about ten times the steps at ten times the
+/// stiffness; the Rosenbrock–W method, contacts linearly implicit, takes
+/// about as many at either (on this machine: 683 and 6773 steps against 23
+/// and 21). At each k both end in the same state, to the global error of
+/// the steps at tolerance 1e-5.
+#[test]
+fn contacts_do_not_set_the_rosenbrock_step() {
+    let pair = |k: f64| {
+        format!(
+            "[physics]\ninertia = \"overdamped\"\nstiffness = {k:?}\n\
+             [[particle]]\nposition = [0.0, 0.0, 0.0]\ndensity_ratio = 1.2\n\
+             [[particle]]\nposition = [0.0, 0.0, 2.05]\ndensity_ratio = 3.0\n\
+             [run]\nt_end = 3.0\noutput_interval = 3.0\ntolerance = 1e-5"
+        )
+    };
+    let mut steps = Vec::new();
+    for k in [1e3, 1e4] {
+        let (explicit, a) = run_with(&pair(k), "dormand_prince");
+        let (implicit, b) = run_with(&pair(k), "rosenbrock_w");
+        // In contact at the end (δ > 0), and the same state from both: the
+        // global error of about a hundred steps at tolerance 1e-5.
+        assert!(distance(a.x[0], a.x[1]) < 2.0, "k = {k}: not in contact");
+        for s in 0..2 {
+            let d = distance(a.x[s], b.x[s]);
+            assert!(d < 1e-3, "k = {k}: sphere {s} differs by {d}");
+        }
+        steps.push((explicit, implicit));
+    }
+    let (dp, ros) = (
+        (steps[1].0 as f64) / (steps[0].0 as f64),
+        (steps[1].1 as f64) / (steps[0].1 as f64),
+    );
+    assert!(
+        dp > 5.0,
+        "Dormand–Prince steps grew only {dp}× with k: {steps:?}"
+    );
+    assert!(
+        ros < 1.5,
+        "Rosenbrock–W steps grew {ros}× with k: {steps:?}"
+    );
+}
+
+/// Issue 15, work matched to accuracy: the third-order pairs keep the
+/// trajectory within the step tolerance. Three spheres on a horizontal
+/// line (thesis §4.3; smooth, no contact) against Dormand–Prince at
+/// tolerance 1e-12: after n accepted steps at tolerance τ the error is at
+/// most n τ (each step's local error is within τ, and the motion does not
+/// amplify errors over this span: the spheres fall nearly together).
+#[test]
+fn third_order_pairs_keep_the_trajectory_within_the_step_tolerance() {
+    let line = |tolerance: f64| {
+        format!(
+            "[physics]\ninertia = \"overdamped\"\n\
+             [[particle]]\nposition = [-4.0, 0.0, 0.0]\n[[particle]]\nposition = [0.0, 0.0, 0.0]\n\
+             [[particle]]\nposition = [4.0, 0.0, 0.0]\n\
+             [run]\nt_end = 20.0\noutput_interval = 20.0\ntolerance = {tolerance:e}"
+        )
+    };
+    let (_, reference) = run_with(&line(1e-12), "dormand_prince");
+    for integrator in ["bogacki_shampine", "rosenbrock_w"] {
+        let tolerance = 1e-6;
+        let (steps, end) = run_with(&line(tolerance), integrator);
+        let error = (0..3)
+            .map(|s| distance(end.x[s], reference.x[s]))
+            .fold(0.0, f64::max);
+        assert!(
+            error <= steps as f64 * tolerance,
+            "{integrator}: error {error:e} after {steps} steps"
+        );
+        // And the error is not trivially small: these are third-order steps.
+        assert!(error > 1e-12, "{integrator}: error {error:e}");
+    }
+}
+
+/// Issue 15 (thesis fidelity): a run without contacts whose spheres run
+/// into each other stops, and says that contacts are off rather than
+/// blaming springs it does not have.
+#[test]
+fn a_run_without_contacts_that_collides_says_contacts_are_off() {
+    let s = scene(
+        "[physics]\ninertia = \"overdamped\"\ncontacts = false\n\
+         [[particle]]\nposition = [0.0, 0.0, 0.0]\ndensity_ratio = 1.2\n\
+         [[particle]]\nposition = [0.0, 0.0, 2.5]\ndensity_ratio = 3.0\n\
+         [run]\nt_end = 20.0\noutput_interval = 20.0\n",
+    );
+    let sim = Simulation::new(&s, Model::choose(&s), RunOptions::from_scene(&s)).unwrap();
+    let mut progress = sim.start();
+    let e = sim
+        .advance(&mut progress, |_, _| Ok(()), || false)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("contacts are off"), "{e}");
+    assert!(!e.contains("springs"), "{e}");
+}
+
+/// Issue 15: `auto` hands a lasting contact to the Rosenbrock–W method. In
+/// scenarios/triangle_vertical.toml (thesis §5) the lower pair comes into
+/// contact and stays; Dormand–Prince alone is then held to the springs'
+/// relaxation time, `auto` is not, and both end in the same state (to the
+/// global error of their steps at the default tolerance 1e-6).
+#[test]
+fn auto_takes_lasting_contacts_implicitly() {
+    let text = include_str!("../scenarios/triangle_vertical.toml");
+    let (explicit, a) = run_with(text, "dormand_prince");
+    let (auto, b) = run_with(text, "auto");
+    assert!(
+        auto * 10 < explicit,
+        "auto took {auto} steps, Dormand–Prince {explicit}"
+    );
+    for s in 0..3 {
+        let d = distance(a.x[s], b.x[s]);
+        assert!(d < 1e-3, "sphere {s} differs by {d}");
+    }
+    assert!(
+        (distance(b.x[0], b.x[1]) - 2.0).abs() < 1e-2,
+        "the pair touches"
+    );
+}

@@ -509,3 +509,23 @@ fn a_reference_lighter_than_the_fluid_keeps_heavy_spheres_sinking() {
     assert!((heavy + 2.0).abs() < 0.0075 * 1.01, "{heavy}");
     assert!((light - 1.0).abs() < 0.0075 * 2.0 * 1.01, "{light}");
 }
+
+/// Every scenario shipped loads: its keys, ranges and generators are valid
+/// (a scenario is read by users before any test runs it).
+#[test]
+fn every_scenario_loads() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios");
+    let mut count = 0;
+    for entry in std::fs::read_dir(&dir).unwrap() {
+        let path = entry.unwrap().path();
+        if path.extension().is_some_and(|e| e == "toml") {
+            Scene::load(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+            count += 1;
+        }
+    }
+    assert!(
+        count >= 40,
+        "only {count} scenarios found in {}",
+        dir.display()
+    );
+}

@@ -6,6 +6,7 @@
 
 pub mod accuracy;
 pub mod hard;
+pub mod long_runs;
 pub mod python;
 pub mod report;
 pub mod resistance;

@@ -7,6 +7,7 @@ use super::accuracy::{
     tree_against_direct, tree_pareto, tree_resistance, tree_scaling,
 };
 use super::hard::{cluster_row, resistance_rows, stokes_rows};
+use super::long_runs::{Setting, long_runs};
 use super::resistance::{
     Path as SolverPath, SolveRow, compare, crossover, lu_extrapolated, lu_memory_limit, warm_up,
 };
@@ -63,6 +64,8 @@ pub struct Sets {
     pub tree_direct_up_to: usize,
     /// `sediment run` clouds: (N, simulated span).
     pub runs: Vec<(usize, f64)>,
+    /// Long cloud runs: N, the fall in R₀, and the settings compared.
+    pub long_runs: Vec<(usize, f64, Vec<Setting>)>,
     /// Sparse spheres around the hard cases' tight cluster.
     pub cluster_sparse: usize,
     pub stokes: Vec<f64>,
@@ -100,6 +103,21 @@ impl Sets {
             tree_sizes: vec![1_000, 10_000, 100_000, 1_000_000, 10_000_000],
             tree_direct_up_to: 100_000,
             runs: vec![(1_000, 0.5), (10_000, 0.1), (100_000, 0.05)],
+            long_runs: vec![
+                (
+                    10_000,
+                    1.0,
+                    vec![
+                        setting("dormand-prince", 1e-6),
+                        setting("dormand-prince", 1e-3),
+                        setting("auto", 1e-3),
+                        setting("dormand-prince", 1e-2),
+                        setting("rosenbrock-w", 1e-2),
+                        setting("auto", 1e-2),
+                    ],
+                ),
+                (100_000, 0.5, vec![setting("auto", 1e-2)]),
+            ],
             cluster_sparse: 99_000,
             stokes: vec![1e-6, 1e-3, 1e-1, 1.0, 10.0],
             python_lu: vec![3000, 6000],
@@ -134,6 +152,15 @@ impl Sets {
             tree_sizes: vec![1_000, 10_000],
             tree_direct_up_to: 10_000,
             runs: vec![(200, 0.5), (1_000, 0.1)],
+            long_runs: vec![(
+                1_000,
+                0.5,
+                vec![
+                    setting("dormand-prince", 1e-6),
+                    setting("bogacki-shampine", 1e-2),
+                    setting("rosenbrock-w", 1e-2),
+                ],
+            )],
             cluster_sparse: 19_000,
             stokes: vec![1e-3, 1.0],
             python_lu: vec![1000],
@@ -249,6 +276,7 @@ pub fn write(
     resistance_section(&mut r, sets, machine)?;
     let (tree, at_accuracy) = accuracy_section(&mut r, sets)?;
     scaling_section(&mut r, sets, machine, work)?;
+    long_runs_section(&mut r, sets, machine, work)?;
     hard_section(&mut r, sets);
     python_section(&mut r, sets, machine, work, python, &tree, &at_accuracy)?;
     let _ = writeln!(
@@ -924,16 +952,18 @@ fn scaling_section(
     let mut points = Vec::new();
     for &(n, span) in &sets.runs {
         say!("bench: sediment run, N = {n}, {span} time units");
-        points.push(run_cloud(n, span, machine.threads, work)?);
+        points.push(run_cloud(n, span, machine.threads, work, &[])?);
     }
     r.text(&format!(
         "`sediment run` (a child process each, `--threads {}`) on clouds of unit \
          spheres at volume fraction {:.1}% (as scenarios/cloud_1000.toml), \
-         overdamped (chosen by `auto`: St ≈ 10⁻⁴), Dormand–Prince 5(4) at the \
-         default step tolerance, far field `auto` (the tree from 20000 spheres). \
-         Memory is the run's peak resident memory (from its summary.json).",
+         overdamped (chosen by `auto`: St ≈ 10⁻⁴), at the default step tolerance, \
+         with the integrator and far field `auto` picks (the tree from {} spheres, \
+         with Bogacki–Shampine; Dormand–Prince on exact sums). Memory is the run's \
+         peak resident memory (from its summary.json).",
         machine.threads,
-        RUN_FRACTION * 100.0
+        RUN_FRACTION * 100.0,
+        sediment::operator::far_field::tree_from(1e-3)
     ));
     let table: Vec<Vec<String>> = points
         .iter()
@@ -942,6 +972,7 @@ fn scaling_section(
                 p.n.to_string(),
                 p.far_field.clone(),
                 p.theta.map_or("—".into(), |t| format!("{t:.3}")),
+                p.integrator.clone(),
                 format!("{}", p.span),
                 secs(p.wall_seconds),
                 p.steps.to_string(),
@@ -957,6 +988,7 @@ fn scaling_section(
             "N",
             "far field",
             "θ",
+            "integrator",
             "span",
             "wall s",
             "steps",
@@ -1006,6 +1038,84 @@ fn scaling_section(
             legend: SeriesLabelPosition::UpperLeft,
         },
     )
+}
+
+/// A setting of the long runs.
+fn setting(integrator: &'static str, tolerance: f64) -> Setting {
+    Setting {
+        integrator,
+        tolerance,
+    }
+}
+
+fn long_runs_section(
+    r: &mut Report,
+    sets: &Sets,
+    machine: &Machine,
+    work: &Path,
+) -> Result<(), Error> {
+    r.section("Long cloud runs: cost per cloud radius fallen");
+    r.text(&format!(
+        "`sediment run` (a child process each, `--threads {}`) on the clouds of the \
+         scaling runs (unit spheres, volume fraction {:.1}%, starting gaps ≥ 0.1, \
+         overdamped, contacts k = 1000, far field `auto`), followed from t = 0 for \
+         the fall given in initial cloud radii R₀ (measured: the centroid's drop in \
+         DIR/diagnostics.csv over R₀ = √(5/3) × the r.m.s. radius at t = 0), with \
+         each integrator (`--integrator`; `auto` is Bogacki–Shampine 3(2) on the \
+         tree, Dormand–Prince 5(4) on exact sums) and step tolerance \
+         (`--step-tolerance`, a_ref per step; 1e-6 is the default). `direct products \
+         per R₀` is the wall time per R₀ over one exact direct product of the same \
+         cloud timed in this run; `100 R₀` extrapolates the rate per R₀, which \
+         grows over the first R₀ as contacts form (none at t = 0).",
+        machine.threads,
+        RUN_FRACTION * 100.0
+    ));
+    let mut rows = Vec::new();
+    for (n, radii, settings) in &sets.long_runs {
+        for p in long_runs(*n, *radii, settings, machine.threads, work)? {
+            let run = &p.run;
+            rows.push(vec![
+                n.to_string(),
+                run.far_field.clone(),
+                run.integrator.clone(),
+                format!("{:.0e}", run.tolerance),
+                format!("{:.2}", run.fallen),
+                format!("{} ({})", run.steps, run.rejected),
+                format!("{:.0}", p.per_radius(run.steps + run.rejected)),
+                format!("{:.0}", p.per_radius(run.products)),
+                run.trees_rebuilt.to_string(),
+                run.max_contact_pairs.to_string(),
+                format!("{:.1e}", run.max_overlap),
+                secs(run.wall_seconds),
+                secs(p.seconds_per_radius()),
+                secs(p.direct_product),
+                format!("{:.0}", p.direct_products_per_radius()),
+                format!("{:.2}", 100.0 * p.seconds_per_radius() / 3600.0),
+            ]);
+        }
+    }
+    r.table(
+        &[
+            "N",
+            "far field",
+            "integrator",
+            "step tolerance",
+            "fallen R₀",
+            "steps (rejected)",
+            "tries per R₀",
+            "products per R₀",
+            "trees rebuilt",
+            "most touching pairs",
+            "largest overlap",
+            "wall s",
+            "s per R₀",
+            "direct product s",
+            "direct products per R₀",
+            "100 R₀ h",
+        ],
+        &rows,
+    );
+    Ok(())
 }
 
 fn hard_section(r: &mut Report, sets: &Sets) {

@@ -17,10 +17,19 @@ pub struct RunPoint {
     pub span: f64,
     pub wall_seconds: f64,
     pub steps: u64,
+    pub rejected: u64,
     pub products: u64,
     pub far_field: String,
     pub theta: Option<f64>,
     pub peak_mib: f64,
+    pub integrator: String,
+    pub tolerance: f64,
+    pub trees_rebuilt: u64,
+    pub max_contact_pairs: u64,
+    pub max_overlap: f64,
+    /// Distance the cloud fell, in initial cloud radii R₀ (the last row
+    /// of diagnostics.csv).
+    pub fallen: f64,
 }
 
 impl RunPoint {
@@ -30,7 +39,7 @@ impl RunPoint {
 }
 
 /// The scene text of a cloud of `n` (overdamped: St ≈ 10⁻⁴, `auto`).
-fn scene_text(n: usize, span: f64) -> String {
+pub fn scene_text(n: usize, span: f64) -> String {
     let radius = (n as f64 / RUN_FRACTION).cbrt() + 1.0;
     format!(
         "name = \"bench cloud of {n}\"\n\
@@ -40,8 +49,15 @@ fn scene_text(n: usize, span: f64) -> String {
     )
 }
 
-/// Runs `sediment run` on a cloud of `n` for `span` time units in `work`.
-pub fn run_cloud(n: usize, span: f64, threads: usize, work: &Path) -> Result<RunPoint, Error> {
+/// Runs `sediment run` on a cloud of `n` for `span` time units in `work`,
+/// with the further command-line flags `flags` (`--integrator`, …).
+pub fn run_cloud(
+    n: usize,
+    span: f64,
+    threads: usize,
+    work: &Path,
+    flags: &[String],
+) -> Result<RunPoint, Error> {
     let scene = work.join(format!("cloud_{n}.toml"));
     std::fs::write(&scene, scene_text(n, span)).map_err(Error::io(&scene))?;
     let out = work.join(format!("run_{n}"));
@@ -54,6 +70,7 @@ pub fn run_cloud(n: usize, span: f64, threads: usize, work: &Path) -> Result<Run
         .arg("--force")
         .arg("--threads")
         .arg(threads.to_string())
+        .args(flags)
         .status()
         .map_err(Error::io(&exe))?;
     if !status.success() {
@@ -72,14 +89,41 @@ pub fn run_cloud(n: usize, span: f64, threads: usize, work: &Path) -> Result<Run
         source: std::io::Error::other(e),
     })?;
     let number = |key: &str| summary[key].as_f64().unwrap_or(f64::NAN);
+    let count = |key: &str| summary[key].as_u64().unwrap_or(0);
     Ok(RunPoint {
         n,
         span,
         wall_seconds: number("wall_seconds"),
-        steps: summary["steps_accepted"].as_u64().unwrap_or(0),
-        products: summary["mobility_products"].as_u64().unwrap_or(0),
+        steps: count("steps_accepted"),
+        rejected: count("steps_rejected"),
+        products: count("mobility_products"),
         far_field: summary["far_field"].as_str().unwrap_or("?").to_string(),
         theta: summary["theta"].as_f64(),
         peak_mib: number("peak_memory_mib"),
+        integrator: summary["integrator"].as_str().unwrap_or("?").to_string(),
+        tolerance: number("tolerance"),
+        trees_rebuilt: count("trees_rebuilt"),
+        max_contact_pairs: count("max_contact_pairs"),
+        max_overlap: number("max_overlap"),
+        fallen: last_fallen(&out.join("diagnostics.csv"))?,
+    })
+}
+
+/// The `fallen` column of the last row of a run's diagnostics.csv.
+fn last_fallen(path: &Path) -> Result<f64, Error> {
+    let text = std::fs::read_to_string(path).map_err(Error::io(path))?;
+    let column = text
+        .lines()
+        .next()
+        .and_then(|h| h.split(',').position(|c| c == "fallen"));
+    let value = column.and_then(|k| {
+        text.lines()
+            .last()
+            .and_then(|row| row.split(',').nth(k))
+            .and_then(|v| v.parse().ok())
+    });
+    value.ok_or_else(|| Error::Io {
+        path: path.to_path_buf(),
+        source: std::io::Error::other("no `fallen` value in the last row"),
     })
 }

@@ -3,6 +3,7 @@
 
 mod bench;
 mod flow;
+mod plot;
 mod run;
 mod solve;
 mod validate;
@@ -39,6 +40,9 @@ enum Command {
     /// The fluid velocity on a plane around the spheres, drawn as arrows
     /// (SVG or PNG), in the lab or the centroid frame.
     Flow(flow::FlowArgs),
+    /// What the cloud of a run did (DIR/diagnostics.csv) against the
+    /// distance fallen: DIR/diagnostics.svg and .png.
+    Plot(plot::PlotArgs),
     /// The benchmark report: GMRES against LU, speed against error,
     /// `sediment run` scaling, hard cases (docs/PERFORMANCE.md).
     Bench(bench::BenchArgs),
@@ -51,6 +55,7 @@ pub fn run(cli: Cli) -> Result<(), Error> {
         Command::Run(args) => run::run(args),
         Command::Validate(args) => validate::run(args),
         Command::Flow(args) => flow::run(args),
+        Command::Plot(args) => plot::run(args),
         Command::Bench(args) => bench::run(args),
     }
 }

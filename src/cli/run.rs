@@ -35,6 +35,9 @@ pub struct RunArgs {
     /// Continue the stopped run in DIR from its checkpoint.
     #[arg(long)]
     resume: bool,
+    /// At the end, draw what the cloud did (as `sediment plot DIR`).
+    #[arg(long)]
+    plot: bool,
     /// Replace a run already in DIR.
     #[arg(long, conflicts_with = "resume")]
     force: bool,
@@ -44,7 +47,8 @@ pub struct RunArgs {
     format: Vec<FrameFormat>,
     /// Overrides [run] integrator.
     #[arg(long, value_parser = choice::<Integrator>(
-        &["auto", "dormand-prince", "runge-kutta-gill", "implicit-drag"]
+        &["auto", "dormand-prince", "bogacki-shampine", "rosenbrock-w", "runge-kutta-gill",
+          "implicit-drag"]
     ))]
     integrator: Option<Integrator>,
     /// Overrides [run] tolerance (largest position error per step, in a_ref).
@@ -119,6 +123,10 @@ pub fn run(args: RunArgs) -> Result<(), Error> {
         summary["wall_seconds"].as_f64().unwrap_or(f64::NAN),
         request.out.join("trajectory.csv").display()
     );
+    if args.plot {
+        let [svg, png] = super::plot::plot_run(&request.out)?;
+        say!("plots: {} and {}", svg.display(), png.display());
+    }
     Ok(())
 }
 

@@ -3,6 +3,10 @@
 //!
 //! * Dormand–Prince 5(4) (Dormand & Prince 1980; Hairer, Nørsett & Wanner,
 //!   *Solving ODEs I*, §II.5): the default for the overdamped model.
+//! * Bogacki–Shampine 3(2) (Bogacki & Shampine 1989), first same as last:
+//!   three products a step, for products that carry the tree's error.
+//! * Rosenbrock–W ROS34PW2 3(2) ([`super::rosenbrock`]): contacts
+//!   linearly implicit, so that their stiffness does not set the step.
 //! * Runge–Kutta–Gill 4 with step doubling (thesis §3.3.1–3.3.2; Press et
 //!   al., *Numerical Recipes* §16.2): kept to reproduce the thesis.
 //! * Implicit drag (docs/MODEL.md §5), extrapolated to fourth order: the
@@ -21,6 +25,11 @@ use serde::{Deserialize, Serialize};
 pub enum Scheme {
     /// Dormand–Prince 5(4), embedded error estimate (overdamped).
     DormandPrince,
+    /// Bogacki–Shampine 3(2), embedded error estimate (overdamped).
+    BogackiShampine,
+    /// Rosenbrock–W ROS34PW2 3(2), contacts linearly implicit (overdamped).
+    RosenbrockW,
+
     /// Runge–Kutta–Gill 4 with step doubling, as in the thesis (overdamped).
     RungeKuttaGill,
     /// Implicit drag, first order, extrapolated to fourth order (inertial).
@@ -34,10 +43,27 @@ impl Scheme {
     fn exponents(self) -> (f64, f64) {
         match self {
             Self::DormandPrince => (0.2, 0.2),
+            // Second-order error estimates: 1/3.
+            Self::BogackiShampine | Self::RosenbrockW => (1.0 / 3.0, 1.0 / 3.0),
             Self::RungeKuttaGill => (0.2, 0.25),
             // Not used: the extrapolation chooses its own steps and orders
             // (`choose_columns`); 1/(order 4) for completeness.
             Self::ImplicitDrag => (0.25, 0.25),
+        }
+    }
+}
+
+impl Scheme {
+    /// Where the explicit schemes' stability region meets the negative
+    /// real axis, `h λ` (Hairer & Wanner, *Solving ODEs II*, §IV.2:
+    /// Dormand–Prince 5(4) about 3.31, Bogacki–Shampine 3(2) about 2.51);
+    /// unbounded for the implicit ones.
+    pub fn stability_limit(self) -> f64 {
+        match self {
+            Self::DormandPrince => 3.31,
+            Self::BogackiShampine => 2.51,
+            Self::RungeKuttaGill => 2.78,
+            Self::RosenbrockW | Self::ImplicitDrag => f64::INFINITY,
         }
     }
 }
@@ -172,6 +198,39 @@ where
         y: y5,
         error,
         derivative: Some(k7),
+    })
+}
+
+/// One Bogacki–Shampine 3(2) step of size `h` from `y` with `k1 = f(y)`
+/// (Bogacki & Shampine, *Appl. Math. Lett.* 2, 321–325, 1989): the
+/// third-order solution, `y₃ − y₂` as the error estimate, and `f(y₃)`
+/// handed on as the next step's `k1` (three new products a step).
+pub fn bogacki_shampine<F>(
+    f: &mut F,
+    y: &[f64],
+    k1: &[f64],
+    h: f64,
+    tolerance: f64,
+) -> Result<Trial, Error>
+where
+    F: FnMut(&[f64]) -> Result<Vec<f64>, Error>,
+{
+    let k2 = f(&combine(y, &[(h / 2.0, k1)]))?;
+    let k3 = f(&combine(y, &[(h * 3.0 / 4.0, &k2)]))?;
+    let y3 = combine(
+        y,
+        &[(h * 2.0 / 9.0, k1), (h / 3.0, &k2), (h * 4.0 / 9.0, &k3)],
+    );
+    let k4 = f(&y3)?;
+    // y₃ − y₂ = h (−5/72 k1 + 1/12 k2 + 1/9 k3 − 1/8 k4).
+    let error = scaled_max(
+        (0..y.len()).map(|i| h * (-5.0 / 72.0 * k1[i] + k2[i] / 12.0 + k3[i] / 9.0 - k4[i] / 8.0)),
+        tolerance,
+    );
+    Ok(Trial {
+        y: y3,
+        error,
+        derivative: Some(k4),
     })
 }
 
@@ -316,6 +375,8 @@ pub struct InertialParams<'a> {
     pub inertia: &'a [f64],
     /// The GMRES parameters of every implicit solve.
     pub gmres: &'a GmresParams,
+    /// Largest estimated position error per step, a_ref.
+    pub tolerance: f64,
 }
 
 /// One implicit-drag step (docs/MODEL.md §5) of size `h`, the mobility frozen at
@@ -457,14 +518,21 @@ pub fn implicit_drag_extrapolated(
     state: &InertialState,
     h: f64,
     columns: usize,
-    tolerance: f64,
     params: &InertialParams,
+    tree_anchor: &mut Option<Vec<f64>>,
     work: &mut WorkStats,
 ) -> Result<(InertialState, Vec<f64>), Error> {
+    let tolerance = params.tolerance;
     let columns = columns.clamp(2, EXTRAPOLATION_SUBSTEPS.len());
-    // One tree per step, refitted at every substep, as the overdamped
-    // stages do: the substeps then see one smooth velocity field.
-    let step = system.step_tree(&state.x, params.blocks);
+    // One tree per step (kept over steps while accurate), refitted at every
+    // substep, as the overdamped stages do: the substeps then see one
+    // smooth velocity field.
+    let step = system
+        .step_tree(&state.x, params.blocks, tree_anchor)
+        .map(|(tree, rebuilt)| {
+            work.trees_rebuilt += u64::from(rebuilt);
+            tree
+        });
     let step = step.as_ref();
     let mobility = FrozenMobility::new(system, &state.x, step, params.blocks, params.method, work)?;
     let positions = state.x.len();
@@ -595,6 +663,24 @@ mod tests {
     }
 
     #[test]
+    fn bogacki_shampine_is_third_order_with_a_second_order_estimate() {
+        let p = observed_order(|y, h| {
+            bogacki_shampine(&mut decay, y, &decay(y).unwrap(), h, 1.0)
+                .unwrap()
+                .y
+        });
+        assert!((p - 3.0).abs() < 0.6, "order {p}");
+        // The estimate of one step falls as h³ (local error of order 2).
+        let estimate = |h: f64| {
+            bogacki_shampine(&mut decay, &[1.0], &[-1.0], h, 1.0)
+                .unwrap()
+                .error
+        };
+        let q = (estimate(0.1) / estimate(0.05)).log2();
+        assert!((q - 3.0).abs() < 0.3, "estimate order {q}");
+    }
+
+    #[test]
     fn runge_kutta_gill_is_fourth_order() {
         let p =
             observed_order(|y, h| runge_kutta_gill(&mut decay, y, &decay(y).unwrap(), h).unwrap());
@@ -636,6 +722,7 @@ mod tests {
             method: Method::Gmres,
             inertia: &[st; 3],
             gmres: &gmres,
+            tolerance: 1.0,
         };
         let error = |n: usize| {
             let mut s = InertialState {
@@ -649,8 +736,8 @@ mod tests {
                     &s,
                     1.0 / n as f64,
                     START_COLUMNS,
-                    1.0,
                     &params,
+                    &mut None,
                     &mut work,
                 )
                 .unwrap()
@@ -660,6 +747,38 @@ mod tests {
         };
         let p = (error(4) / error(8)).log2();
         assert!((p - 4.0).abs() < 0.6, "order {p}");
+    }
+
+    /// The stated stability limits are where one step of `y' = λ y` stops
+    /// damping: |R(hλ)| < 1 just inside, > 1 just outside (1% either way).
+    #[test]
+    fn stability_limits_are_where_the_explicit_steps_stop_damping() {
+        type Step = fn(f64) -> f64;
+        let cases: [(Scheme, Step); 3] = [
+            (Scheme::DormandPrince, |z| {
+                let mut f = |y: &[f64]| Ok(vec![z * y[0]]);
+                dormand_prince(&mut f, &[1.0], &[z], 1.0, 1.0).unwrap().y[0]
+            }),
+            (Scheme::BogackiShampine, |z| {
+                let mut f = |y: &[f64]| Ok(vec![z * y[0]]);
+                bogacki_shampine(&mut f, &[1.0], &[z], 1.0, 1.0).unwrap().y[0]
+            }),
+            (Scheme::RungeKuttaGill, |z| {
+                let mut f = |y: &[f64]| Ok(vec![z * y[0]]);
+                runge_kutta_gill(&mut f, &[1.0], &[z], 1.0).unwrap()[0]
+            }),
+        ];
+        for (scheme, amplification) in cases {
+            let limit = scheme.stability_limit();
+            assert!(
+                amplification(-0.99 * limit).abs() < 1.0,
+                "{scheme:?} inside"
+            );
+            assert!(
+                amplification(-1.01 * limit).abs() > 1.0,
+                "{scheme:?} outside"
+            );
+        }
     }
 
     #[test]

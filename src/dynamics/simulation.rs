@@ -9,10 +9,11 @@
 //! exactly.
 
 use super::integrate::{
-    Controller, InertialParams, InertialState, START_COLUMNS, Scheme, choose_columns,
-    dormand_prince, implicit_drag_extrapolated, runge_kutta_gill_doubled,
+    Controller, InertialParams, InertialState, START_COLUMNS, Scheme, bogacki_shampine,
+    choose_columns, dormand_prince, implicit_drag_extrapolated, runge_kutta_gill_doubled,
 };
 use super::model::{Dynamics, Model, rotational_inertia, stokes_numbers};
+use super::rosenbrock::{diagonal_step, ros34pw2};
 use super::system::{System, WorkStats};
 use crate::error::Error;
 use crate::operator::Blocks;
@@ -56,6 +57,9 @@ pub struct StepStats {
     pub smallest: f64,
     /// Largest accepted step (0 before the first).
     pub largest: f64,
+    /// Steps accepted from the Rosenbrock–W method.
+    #[serde(default)]
+    pub rosenbrock: u64,
 }
 
 impl StepStats {
@@ -87,6 +91,9 @@ pub struct Progress {
     pub steps: StepStats,
     /// Operator products, solver iterations and overlaps so far.
     pub work: WorkStats,
+    /// Where the steps' tree was built (`None`: at the scene's starting
+    /// positions, or exact sums): the tree is rebuilt from it on resume.
+    pub tree_anchor: Option<Vec<f64>>,
 }
 
 /// One output frame: positions, velocities and angular velocities (zeros
@@ -170,6 +177,9 @@ pub struct Simulation<'a> {
     pub scheme: Scheme,
     /// One sentence: why this integrator.
     pub scheme_reason: String,
+    /// Whether steps over which the touching pairs stay the same are taken
+    /// by the Rosenbrock–W method instead (`auto`, overdamped, contacts).
+    pub rosenbrock_for_lasting_contacts: bool,
     /// The run's settings.
     pub options: RunOptions,
     /// The far field used, and why.
@@ -184,33 +194,23 @@ impl<'a> Simulation<'a> {
     /// Chooses the model and the integrator for `scene`; refuses an
     /// integrator that does not fit the model.
     pub fn new(scene: &'a Scene, model: Model, options: RunOptions) -> Result<Self, Error> {
-        let (scheme, scheme_reason) = match (options.integrator, model.dynamics) {
-            (Integrator::Auto, Dynamics::Overdamped) => (
-                Scheme::DormandPrince,
-                "auto: Dormand–Prince 5(4), embedded error estimate, for the non-stiff overdamped model"
-                    .to_owned(),
-            ),
-            (Integrator::Auto, Dynamics::Inertial) => (
-                Scheme::ImplicitDrag,
-                "auto: implicit drag, stable for steps far beyond the Stokes number".to_owned(),
-            ),
-            (Integrator::DormandPrince, Dynamics::Overdamped) => {
-                (Scheme::DormandPrince, "asked for".to_owned())
-            }
-            (Integrator::RungeKuttaGill, Dynamics::Overdamped) => {
-                (Scheme::RungeKuttaGill, "asked for".to_owned())
-            }
-            (Integrator::ImplicitDrag, Dynamics::Inertial) => {
-                (Scheme::ImplicitDrag, "asked for".to_owned())
-            }
-            (integrator, dynamics) => {
-                return Err(Error::IntegratorMismatch {
-                    scene: scene.path.clone(),
-                    integrator,
-                    dynamics,
-                });
-            }
-        };
+        let blocks = Blocks::from_rotation(model.rotation);
+        let (far_field, first) = choose_far_field(scene, &options.solver, blocks);
+        let (scheme, mut scheme_reason) = choose_scheme(
+            scene,
+            options.integrator,
+            model.dynamics,
+            far_field.is_tree(),
+        )?;
+        let rosenbrock_for_lasting_contacts = options.integrator == Integrator::Auto
+            && model.dynamics == Dynamics::Overdamped
+            && scene.physics.contacts;
+        if rosenbrock_for_lasting_contacts {
+            scheme_reason.push_str(
+                "; Rosenbrock–W ROS34PW2 3(2) for the steps over which the touching pairs stay \
+                 the same and their springs would hold an explicit step at its stability limit",
+            );
+        }
         let frames = options.t_end / options.output_interval + 2.0;
         if frames > MAX_FRAMES as f64 {
             return Err(Error::TooManyFrames {
@@ -218,8 +218,6 @@ impl<'a> Simulation<'a> {
                 bytes: frames * scene.len() as f64 * CSV_ROW_BYTES,
             });
         }
-        let blocks = Blocks::from_rotation(model.rotation);
-        let (far_field, first) = choose_far_field(scene, &options.solver, blocks);
         let inertia = match model.dynamics {
             Dynamics::Overdamped => Vec::new(),
             Dynamics::Inertial => {
@@ -239,6 +237,7 @@ impl<'a> Simulation<'a> {
             model,
             scheme,
             scheme_reason,
+            rosenbrock_for_lasting_contacts,
             options,
             blocks,
             inertia,
@@ -375,6 +374,7 @@ impl<'a> Simulation<'a> {
             state,
             steps: StepStats::default(),
             work: WorkStats::default(),
+            tree_anchor: None,
         }
     }
 
@@ -387,9 +387,6 @@ impl<'a> Simulation<'a> {
         mut on_frame: impl FnMut(&Frame, &Progress) -> Result<(), Error>,
         stop: impl Fn() -> bool,
     ) -> Result<Outcome, Error> {
-        let controller = Controller {
-            scheme: self.scheme,
-        };
         let frames = self.frame_count();
         // The derivative at the current state (overdamped), reused across
         // rejected steps and handed on by Dormand–Prince.
@@ -413,7 +410,12 @@ impl<'a> Simulation<'a> {
                 Some(errors) => {
                     (progress.h, progress.columns) = choose_columns(h, errors, progress.columns)
                 }
-                None => progress.h = controller.next(h, error),
+                None => {
+                    let controller = Controller {
+                        scheme: trial.scheme,
+                    };
+                    progress.h = controller.next(h, error);
+                }
             }
             if error <= 1.0 {
                 self.check_sane(progress.t + h, &trial, &mut progress.work)?;
@@ -421,6 +423,9 @@ impl<'a> Simulation<'a> {
                 progress.state = trial.state;
                 derivative = trial.derivative;
                 progress.steps.accept(h);
+                if trial.scheme == Scheme::RosenbrockW {
+                    progress.steps.rosenbrock += 1;
+                }
             } else {
                 progress.steps.rejected += 1;
                 let smallest = SMALLEST_RELATIVE_STEP * (1.0 + progress.t.abs());
@@ -451,29 +456,55 @@ impl<'a> Simulation<'a> {
             state,
             work,
             columns,
+            tree_anchor,
             ..
         } = progress;
         match state {
             State::Overdamped { x } => {
-                // With the tree, one structure serves the whole step, and the
-                // first stage is evaluated with it rather than carried over.
-                let step = self.system.step_tree(x, Blocks::Translation);
+                // With the tree, one structure serves the whole step (and
+                // the next ones, while it is accurate enough); a derivative
+                // carried over from another tree is evaluated anew.
+                let (step, rebuilt) =
+                    match self.system.step_tree(x, Blocks::Translation, tree_anchor) {
+                        Some((tree, rebuilt)) => (Some(tree), rebuilt),
+                        None => (None, false),
+                    };
+                work.trees_rebuilt += u64::from(rebuilt);
                 let mut f = |y: &[f64]| Ok(self.system.overdamped_velocity(y, step.as_ref(), work));
                 let k1 = match derivative.take() {
-                    Some(k) if step.is_none() => k,
+                    Some(k) if !rebuilt => k,
                     _ => f(x)?,
                 };
-                let trial = match self.scheme {
+                // Lasting contacts stiff enough to hold the explicit step at
+                // its stability limit go to the Rosenbrock–W method.
+                let lasting = match self.rosenbrock_for_lasting_contacts {
+                    true => self.system.lasting_contact_rate(x, &k1, h),
+                    false => None,
+                };
+                let scheme = match lasting {
+                    Some(rate) if h * rate > self.scheme.stability_limit() => Scheme::RosenbrockW,
+                    _ => self.scheme,
+                };
+                let trial = match scheme {
                     Scheme::RungeKuttaGill => {
                         runge_kutta_gill_doubled(&mut f, x, &k1, h, tolerance)?
                     }
-                    _ => dormand_prince(&mut f, x, &k1, h, tolerance)?,
+                    Scheme::BogackiShampine => bogacki_shampine(&mut f, x, &k1, h, tolerance)?,
+                    Scheme::RosenbrockW => {
+                        let step = self.system.contact_jacobian(x).factor(diagonal_step(h))?;
+                        let mut solve = |r: &[f64]| Ok(step.solve(r));
+                        ros34pw2(&mut f, &mut solve, x, &k1, h, tolerance)?
+                    }
+                    Scheme::DormandPrince | Scheme::ImplicitDrag => {
+                        dormand_prince(&mut f, x, &k1, h, tolerance)?
+                    }
                 };
                 let error = trial.error;
                 let accepted = Accepted {
                     state: State::Overdamped { x: trial.y },
                     derivative: trial.derivative,
                     errors: None,
+                    scheme,
                 };
                 // A rejected step keeps the derivative at the current state.
                 if error > 1.0 || !error.is_finite() {
@@ -494,14 +525,15 @@ impl<'a> Simulation<'a> {
                     method: self.options.solver.method,
                     inertia: &self.inertia,
                     gmres: &self.options.solver.gmres,
+                    tolerance,
                 };
                 let (next, errors) = implicit_drag_extrapolated(
                     &self.system,
                     s,
                     h,
                     *columns,
-                    tolerance,
                     &params,
+                    tree_anchor,
                     work,
                 )?;
                 let error = errors.last().copied().unwrap_or(f64::INFINITY);
@@ -515,6 +547,7 @@ impl<'a> Simulation<'a> {
                         state: State::Inertial(next),
                         derivative: None,
                         errors: Some(errors),
+                        scheme: Scheme::ImplicitDrag,
                     },
                     error,
                 ))
@@ -535,17 +568,26 @@ impl<'a> Simulation<'a> {
                 why: "positions or velocities became non-finite".into(),
             });
         }
-        let (delta, overlap) = self.system.worst_overlap(trial.state.positions());
+        let (delta, overlap, pairs) = self.system.overlaps(trial.state.positions());
         work.max_overlap = work.max_overlap.max(delta);
+        work.max_contact_pairs = work.max_contact_pairs.max(pairs as u64);
         if overlap >= RUNAWAY_OVERLAP {
+            let physics = &self.system.scene.physics;
+            let why = match physics.contacts {
+                true => format!(
+                    "the contact springs (stiffness {}) cannot hold them apart; raise [physics] \
+                     stiffness or lower [run] tolerance",
+                    physics.stiffness
+                ),
+                false => "contacts are off ([physics] contacts = false), so nothing keeps \
+                          spheres apart; turn them on to model collisions"
+                    .to_owned(),
+            };
             return Err(Error::Diverged {
                 t,
                 why: format!(
-                    "two spheres overlap by {:.0}% of the smaller radius: the contact springs \
-                     (stiffness {}) cannot hold them apart; raise [physics] stiffness or lower \
-                     [run] tolerance",
-                    100.0 * overlap,
-                    self.system.scene.physics.stiffness
+                    "two spheres overlap by {:.0}% of the smaller radius: {why}",
+                    100.0 * overlap
                 ),
             });
         }
@@ -565,7 +607,17 @@ impl<'a> Simulation<'a> {
             State::Overdamped { x } => {
                 let v = match derivative.take() {
                     Some(v) => v,
-                    None => self.system.overdamped_velocity(x, None, &mut progress.work),
+                    None => {
+                        let step = self
+                            .system
+                            .step_tree(x, Blocks::Translation, &mut progress.tree_anchor)
+                            .map(|(tree, rebuilt)| {
+                                progress.work.trees_rebuilt += u64::from(rebuilt);
+                                tree
+                            });
+                        self.system
+                            .overdamped_velocity(x, step.as_ref(), &mut progress.work)
+                    }
                 };
                 let w = if self.model.rotation {
                     self.system
@@ -598,6 +650,62 @@ impl<'a> Simulation<'a> {
     }
 }
 
+/// The integrator of a run and why (docs/MODEL.md §6). `auto`, overdamped:
+/// on the tree, Bogacki–Shampine, whose third order is as much as products
+/// carrying the tree's error can use; on exact sums, Dormand–Prince. With
+/// contacts, [`Simulation::new`] adds the Rosenbrock–W method for the steps
+/// over which the touching pairs stay the same: it frees the step from
+/// contacts that last (a resting pair, a pile), while where contacts come
+/// and go (a settling cloud) their onsets set the step of every method
+/// alike, and the explicit pairs take it for fewer products.
+fn choose_scheme(
+    scene: &Scene,
+    integrator: Integrator,
+    dynamics: Dynamics,
+    tree: bool,
+) -> Result<(Scheme, String), Error> {
+    Ok(match (integrator, dynamics) {
+        (Integrator::Auto, Dynamics::Overdamped) if tree => (
+            Scheme::BogackiShampine,
+            "auto: Bogacki–Shampine 3(2), three products a step: products that carry the \
+             tree's error gain nothing from a higher order"
+                .to_owned(),
+        ),
+        (Integrator::Auto, Dynamics::Overdamped) => (
+            Scheme::DormandPrince,
+            "auto: Dormand–Prince 5(4), embedded error estimate, for the smooth overdamped \
+             model on exact sums"
+                .to_owned(),
+        ),
+        (Integrator::Auto, Dynamics::Inertial) => (
+            Scheme::ImplicitDrag,
+            "auto: implicit drag, stable for steps far beyond the Stokes number".to_owned(),
+        ),
+        (Integrator::DormandPrince, Dynamics::Overdamped) => {
+            (Scheme::DormandPrince, "asked for".to_owned())
+        }
+        (Integrator::BogackiShampine, Dynamics::Overdamped) => {
+            (Scheme::BogackiShampine, "asked for".to_owned())
+        }
+        (Integrator::RosenbrockW, Dynamics::Overdamped) => {
+            (Scheme::RosenbrockW, "asked for".to_owned())
+        }
+        (Integrator::RungeKuttaGill, Dynamics::Overdamped) => {
+            (Scheme::RungeKuttaGill, "asked for".to_owned())
+        }
+        (Integrator::ImplicitDrag, Dynamics::Inertial) => {
+            (Scheme::ImplicitDrag, "asked for".to_owned())
+        }
+        (integrator, dynamics) => {
+            return Err(Error::IntegratorMismatch {
+                scene: scene.path.clone(),
+                integrator,
+                dynamics,
+            });
+        }
+    })
+}
+
 /// The far field of a run: the tree's θ is chosen once, for the weights of
 /// the starting configuration with the run's blocks, and kept for the whole
 /// run; the operator built for the check serves the first product.
@@ -617,4 +725,6 @@ struct Accepted {
     derivative: Option<Vec<f64>>,
     /// The extrapolation's error estimates (implicit drag).
     errors: Option<Vec<f64>>,
+    /// The scheme that took the step.
+    scheme: Scheme,
 }

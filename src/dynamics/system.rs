@@ -2,6 +2,7 @@
 //! configuration ([`crate::forces`]) and the mobility products that turn
 //! them into velocities (docs/MODEL.md §5).
 
+use super::contact_jacobian::ContactJacobian;
 use crate::forces::ExternalForces;
 use crate::operator::far_field::FarFieldChoice;
 use crate::operator::{Blocks, Operator, TreeMobility};
@@ -24,6 +25,19 @@ pub struct WorkStats {
     pub gmres_max_iterations: u64,
     /// Largest contact overlap δ of any accepted state, in a_ref.
     pub max_overlap: f64,
+    /// Trees built for the steps after the first (a tree serves steps
+    /// while it meets the asked accuracy).
+    #[serde(default)]
+    pub trees_rebuilt: u64,
+    /// The most overlapping pairs of any accepted state.
+    #[serde(default)]
+    pub max_contact_pairs: u64,
+}
+
+/// A tree kept from step to step, and the positions it was built at.
+struct KeptTree {
+    anchor: Vec<f64>,
+    tree: TreeMobility,
 }
 
 /// A scene's spheres as the equations of motion see them: fixed radii and
@@ -37,19 +51,21 @@ pub struct System<'a> {
     planar: bool,
     /// Exact sums or the tree, as chosen for the run.
     far_field: FarFieldChoice,
-    /// The tree the far-field choice built and checked at the scene's
-    /// starting positions, kept for the first use at exactly those
-    /// positions (a tree is a deterministic function of them, so this
-    /// changes no bit of the run).
-    first_tree: Mutex<Option<TreeMobility>>,
+    /// The tree the steps use, with the positions it was built at: the
+    /// one the far-field choice built and checked at the scene's starting
+    /// positions, until the spheres have moved too far for it.
+    kept: Mutex<Option<KeptTree>>,
 }
 
 impl<'a> System<'a> {
     /// The system of `scene` with the far field `far_field` and the operator
     /// that choice built at the scene's positions.
     pub fn new(scene: &'a Scene, far_field: FarFieldChoice, first: Operator) -> Self {
-        let first_tree = match first {
-            Operator::Tree(tree) => Some(tree),
+        let kept = match first {
+            Operator::Tree(tree) => Some(KeptTree {
+                anchor: scene.particles.positions(),
+                tree,
+            }),
             Operator::Direct(_) => None,
         };
         Self {
@@ -57,7 +73,7 @@ impl<'a> System<'a> {
             forces: ExternalForces::of_scene(scene),
             planar: scene.physics.two_dimensional,
             far_field,
-            first_tree: Mutex::new(first_tree),
+            kept: Mutex::new(kept),
         }
     }
 
@@ -66,29 +82,49 @@ impl<'a> System<'a> {
         &self.far_field
     }
 
-    /// The tree of a step (or of one product) at positions `x` with
-    /// `blocks`: the one built for the far-field choice when `x` are the
-    /// scene's starting positions, a new one otherwise; `None` with exact
-    /// sums.
-    pub fn step_tree(&self, x: &[f64], blocks: Blocks) -> Option<TreeMobility> {
+    /// The tree of a step from positions `x` with `blocks` (docs/MODEL.md
+    /// §6), `None` with exact sums, and whether it was built for this step.
+    /// `anchor` holds where the run's current tree was built (`None`: the
+    /// scene's starting positions). That tree, refitted, serves while it
+    /// still meets the asked accuracy at `x`
+    /// ([`FarFieldChoice::still_accurate`]); then a new one is built at `x`
+    /// and `anchor` moves there. The tree is a deterministic function of
+    /// its anchor, so a run resumed with its anchor repeats the
+    /// uninterrupted run exactly.
+    pub fn step_tree(
+        &self,
+        x: &[f64],
+        blocks: Blocks,
+        anchor: &mut Option<Vec<f64>>,
+    ) -> Option<(TreeMobility, bool)> {
         if !self.far_field.is_tree() {
             return None;
         }
-        let mut first = self.first_tree.lock().unwrap_or_else(|e| e.into_inner());
-        if first
+        let mut kept = self.kept.lock().unwrap_or_else(|e| e.into_inner());
+        let start = anchor
+            .clone()
+            .unwrap_or_else(|| self.scene.particles.positions());
+        let current = kept
             .as_ref()
-            .is_some_and(|t| t.blocks() == blocks && self.at_start(x))
-        {
-            return first.take();
+            .is_some_and(|k| k.tree.blocks() == blocks && k.anchor == start);
+        if !current {
+            let tree = self.far_field.step_tree(&self.particles(&start), blocks)?;
+            *kept = Some(KeptTree {
+                anchor: start,
+                tree,
+            });
         }
-        drop(first);
-        self.far_field.step_tree(&self.particles(x), blocks)
-    }
-
-    /// Whether `x` are exactly the scene's starting positions.
-    fn at_start(&self, x: &[f64]) -> bool {
-        let p = &self.scene.particles;
-        (0..p.len()).all(|k| x[3 * k] == p.x[k] && x[3 * k + 1] == p.y[k] && x[3 * k + 2] == p.z[k])
+        let k = kept.as_ref().expect("kept above");
+        if k.anchor == x || self.far_field.still_accurate(&k.tree, &self.particles(x)) {
+            return Some((k.tree.clone(), false));
+        }
+        let tree = self.far_field.step_tree(&self.particles(x), blocks)?;
+        *kept = Some(KeptTree {
+            anchor: x.to_vec(),
+            tree: tree.clone(),
+        });
+        *anchor = Some(x.to_vec());
+        Some((tree, true))
     }
 
     /// Number of spheres.
@@ -160,10 +196,7 @@ impl<'a> System<'a> {
         let n = p.len();
         let mut f = self.external_forces(&p);
         f.resize(6 * n, 0.0);
-        let op = match self.step_tree(x, Blocks::TranslationRotation) {
-            Some(tree) => Operator::Tree(tree),
-            None => self.far_field.operator(&p, Blocks::TranslationRotation),
-        };
+        let op = self.far_field.operator(&p, Blocks::TranslationRotation);
         let mut u = vec![0.0; 6 * n];
         op.apply(&f, &mut u);
         stats.operators += 1;
@@ -173,17 +206,60 @@ impl<'a> System<'a> {
         w
     }
 
-    /// The largest overlap at `x`: δ = a_i + a_j − r in a_ref, and δ as a
-    /// fraction of the smaller sphere's radius (≥ 1: one centre has reached
-    /// the other sphere's surface, a runaway).
-    pub fn worst_overlap(&self, x: &[f64]) -> (f64, f64) {
+    /// The contacts' Jacobian at `x` (docs/MODEL.md §6): empty without
+    /// contacts.
+    pub fn contact_jacobian(&self, x: &[f64]) -> ContactJacobian {
+        if !self.scene.physics.contacts {
+            return ContactJacobian::none(self.planar);
+        }
+        let k = self.scene.physics.stiffness;
+        ContactJacobian::at(&self.particles(x), k, self.planar)
+    }
+
+    /// The stiffest lasting contact of a step of size `h` from `x`: when
+    /// spheres touch at `x` and the same pairs touch at the Euler
+    /// prediction `x + h u` (`u` the velocities at `x`), the largest
+    /// `k (1/a_i + 1/a_j)` over them, a bound on the springs' relaxation
+    /// rate `k m` (m ≤ the sum of the two self-mobilities); `None` when no
+    /// spheres touch or the pairs change (docs/MODEL.md §6).
+    pub fn lasting_contact_rate(&self, x: &[f64], u: &[f64], h: f64) -> Option<f64> {
+        if !self.scene.physics.contacts {
+            return None;
+        }
+        let pairs = |x: &[f64]| -> Vec<(usize, usize)> {
+            crate::neighbors::overlapping_pairs(&self.particles(x), 1.0)
+                .iter()
+                .map(|o| (o.i, o.j))
+                .collect()
+        };
+        let now = pairs(x);
+        let predicted: Vec<f64> = x.iter().zip(u).map(|(x, u)| x + h * u).collect();
+        if now.is_empty() || now != pairs(&predicted) {
+            return None;
+        }
+        let a = &self.scene.particles.radius;
+        let k = self.scene.physics.stiffness;
+        Some(
+            now.iter()
+                .map(|&(i, j)| k * (1.0 / a[i] + 1.0 / a[j]))
+                .fold(0.0, f64::max),
+        )
+    }
+
+    /// The overlaps at `x`: the largest δ = a_i + a_j − r in a_ref, the
+    /// largest δ as a fraction of the smaller sphere's radius (≥ 1: one
+    /// centre has reached the other sphere's surface, a runaway), and the
+    /// number of overlapping pairs.
+    pub fn overlaps(&self, x: &[f64]) -> (f64, f64, usize) {
         let p = self.particles(x);
-        crate::neighbors::overlapping_pairs(&p, 1.0)
+        let pairs = crate::neighbors::overlapping_pairs(&p, 1.0);
+        let (delta, fraction) = pairs
             .iter()
             .map(|o| {
                 let delta = p.radius[o.i] + p.radius[o.j] - o.distance;
                 (delta, delta / p.radius[o.i].min(p.radius[o.j]))
             })
-            .fold((0.0, 0.0), |(d, f), (d2, f2)| (d.max(d2), f.max(f2)))
+            .fold((0.0f64, 0.0f64), |(d, f), (d2, f2)| (d.max(d2), f.max(f2)));
+        (delta, fraction, pairs.len())
     }
 }

@@ -36,6 +36,45 @@ pub fn add_contact_forces(p: &Particles, k: f64, forces: &mut [f64]) -> ContactS
     stats
 }
 
+/// One overlapping pair's spring linearised along its line of centres:
+/// `∂F_i/∂x_i = ∂F_j/∂x_j = G`, `∂F_i/∂x_j = ∂F_j/∂x_i = −G`, with
+/// `G = −k r̂ r̂ᵀ` (symmetric, negative semidefinite). The exact derivative
+/// of `k δ r̂` adds `k (δ/r)(I − r̂ r̂ᵀ)` across the line, which is small
+/// (δ ≪ r) and indefinite; it is left out so that the linearisation damps
+/// and never amplifies (docs/MODEL.md §6).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LinearisedContact {
+    /// The lower index.
+    pub i: usize,
+    /// The higher index.
+    pub j: usize,
+    /// `G` (row-major 3 × 3).
+    pub stiffness: [[f64; 3]; 3],
+}
+
+/// The linearised springs of every overlapping pair of `p` with stiffness
+/// `k` (concentric pairs, which have no line of centres, excepted).
+pub fn linearised_contacts(p: &Particles, k: f64) -> Vec<LinearisedContact> {
+    overlapping_pairs(p, 1.0)
+        .into_iter()
+        .filter(|o| o.distance > 0.0)
+        .map(|o| {
+            let n = (p.centre(o.i) - p.centre(o.j)) / o.distance;
+            let mut g = [[0.0; 3]; 3];
+            for (r, row) in g.iter_mut().enumerate() {
+                for (c, entry) in row.iter_mut().enumerate() {
+                    *entry = -k * n[r] * n[c];
+                }
+            }
+            LinearisedContact {
+                i: o.i,
+                j: o.j,
+                stiffness: g,
+            }
+        })
+        .collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -54,5 +93,33 @@ mod tests {
         assert!((stats.max_overlap - 0.1).abs() < 1e-15);
         assert!((f[2] + 10.0).abs() < 1e-12 && (f[5] - 10.0).abs() < 1e-12);
         assert_eq!(&f[6..], &[0.0; 3]);
+    }
+
+    /// G is the derivative of the force along the line of centres: moving
+    /// sphere 1 by a small ε along it changes F_0 by G ε to O(ε²).
+    #[test]
+    fn linearisation_is_the_derivative_along_the_line_of_centres() {
+        let spheres = |z: f64| Particles::from_spheres([([0.0; 3], 1.0), ([0.3, 0.2, z], 1.0)]);
+        let k = 100.0;
+        let g = linearised_contacts(&spheres(1.9), k)[0].stiffness;
+        let r = (0.3f64 * 0.3 + 0.2 * 0.2 + 1.9 * 1.9).sqrt();
+        let n = [0.3 / r, 0.2 / r, 1.9 / r];
+        let eps = 1e-6;
+        let moved = Particles::from_spheres([
+            ([0.0; 3], 1.0),
+            ([0.3 + eps * n[0], 0.2 + eps * n[1], 1.9 + eps * n[2]], 1.0),
+        ]);
+        let (mut f0, mut f1) = (vec![0.0; 6], vec![0.0; 6]);
+        add_contact_forces(&spheres(1.9), k, &mut f0);
+        add_contact_forces(&moved, k, &mut f1);
+        for row in 0..3 {
+            // ∂F_0/∂x_1 = −G.
+            let expected = -(0..3).map(|c| g[row][c] * n[c]).sum::<f64>() * eps;
+            let change = f1[row] - f0[row];
+            assert!(
+                (change - expected).abs() < 1e-9 * k * eps + 1e-12,
+                "{change} vs {expected}"
+            );
+        }
     }
 }

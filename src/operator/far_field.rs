@@ -209,6 +209,8 @@ pub struct FarFieldChoice {
     /// What was chosen and why, for summaries.
     pub report: FarFieldReport,
     tree: Option<TreeParams>,
+    /// The accuracy asked of the tree.
+    accuracy: f64,
 }
 
 impl FarFieldChoice {
@@ -228,12 +230,14 @@ impl FarFieldChoice {
             let choice = Self {
                 tree: report.tree_params(),
                 report,
+                accuracy: settings.accuracy,
             };
             (choice, Operator::Tree(tree))
         } else {
             let choice = Self {
                 report: FarFieldReport::exact(reason),
                 tree: None,
+                accuracy: settings.accuracy,
             };
             (choice, Operator::Direct(DirectMobility::new(p, blocks)))
         }
@@ -258,6 +262,17 @@ impl FarFieldChoice {
     /// with exact sums.
     pub fn step_tree(&self, p: &Particles, blocks: Blocks) -> Option<TreeMobility> {
         self.tree.map(|params| TreeMobility::new(p, blocks, params))
+    }
+
+    /// Whether `tree`, built earlier and refitted to the spheres `p`, still
+    /// meets the asked accuracy: its sampled error on pseudo-random loads
+    /// (the harder check: weights alone are smooth) is at most the
+    /// accuracy. A tree is built with the margin [`SAMPLE_MARGIN`] below
+    /// it, which the spheres' relative motion uses up.
+    pub fn still_accurate(&self, tree: &TreeMobility, p: &Particles) -> bool {
+        let refit = tree.refit(p);
+        let load = random_load(tree.blocks().dim(p.len()), CHECK_SEED);
+        sampled_error(tree.blocks(), &refit, &load) <= self.accuracy
     }
 
     /// The operator of a stage at spheres `p`: the step's tree refitted to

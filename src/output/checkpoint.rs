@@ -13,7 +13,7 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 
 /// Bumped when the layout changes; an older checkpoint is refused.
-const VERSION: u32 = 2;
+const VERSION: u32 = 3;
 
 /// The state of a run after one frame, with the lengths of its frame files
 /// then.
@@ -23,6 +23,8 @@ pub struct Saved {
     pub progress: Progress,
     /// Length of `trajectory.csv`, bytes.
     pub trajectory_bytes: u64,
+    /// Length of `diagnostics.csv`, bytes.
+    pub diagnostics_bytes: u64,
     /// Length of `trajectory.xyz`, bytes (absent without XYZ output).
     pub xyz_bytes: Option<u64>,
 }

@@ -106,7 +106,7 @@ impl AppendFile {
     /// fails part-way (a full disk, a file size limit) is cut back to the
     /// last whole frame before the error is returned, so the file never
     /// holds a torn row.
-    fn append(
+    pub(crate) fn append(
         &mut self,
         write: impl FnOnce(&mut Vec<u8>) -> std::io::Result<()>,
     ) -> Result<(), Error> {

@@ -3,5 +3,6 @@
 
 pub mod checkpoint;
 pub mod csv;
+pub mod diagnostics;
 pub mod frames;
 pub mod summary;

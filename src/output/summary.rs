@@ -192,6 +192,9 @@ pub struct RunSummary<'a> {
     pub smallest_step: f64,
     /// Largest accepted step.
     pub largest_step: f64,
+    /// Steps the Rosenbrock–W method took (all of them when asked for; with
+    /// `auto`, those over which the touching pairs stayed the same).
+    pub rosenbrock_steps: u64,
     /// Mobility operators built.
     pub operators_built: u64,
     /// Mobility products.
@@ -202,6 +205,11 @@ pub struct RunSummary<'a> {
     pub gmres_max_iterations: u64,
     /// Largest contact overlap δ reached, in a_ref.
     pub max_overlap: f64,
+    /// The most overlapping pairs at any accepted state.
+    pub max_contact_pairs: u64,
+    /// Trees built after the first: a tree serves the steps while its
+    /// refit meets the asked accuracy (0 with exact sums).
+    pub trees_rebuilt: u64,
     /// Contact spring constant k.
     pub contact_stiffness: f64,
     /// Wall time of the run, over all its resumes.
@@ -255,11 +263,14 @@ impl<'a> RunSummary<'a> {
             steps_rejected: progress.steps.rejected,
             smallest_step: progress.steps.smallest,
             largest_step: progress.steps.largest,
+            rosenbrock_steps: progress.steps.rosenbrock,
             operators_built: progress.work.operators,
             mobility_products: progress.work.products,
             gmres_iterations: progress.work.gmres_iterations,
             gmres_max_iterations: progress.work.gmres_max_iterations,
             max_overlap: progress.work.max_overlap,
+            max_contact_pairs: progress.work.max_contact_pairs,
+            trees_rebuilt: progress.work.trees_rebuilt,
             contact_stiffness: scene.physics.stiffness,
             wall_seconds,
             threads,

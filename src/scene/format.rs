@@ -84,15 +84,20 @@ pub struct RawRun {
 }
 
 /// `[run] integrator`: the time integrator (docs/MODEL.md §6); `auto` takes
-/// Dormand–Prince for the overdamped model and implicit drag for the
-/// inertial one.
+/// the Rosenbrock–W method for the overdamped model with contacts,
+/// Bogacki–Shampine (tree) or Dormand–Prince (exact sums) without, and
+/// implicit drag for the inertial one.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize, serde::Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Integrator {
-    /// By the model: Dormand–Prince (overdamped) or implicit drag (inertial).
+    /// By the model and the physics (docs/MODEL.md §6).
     Auto,
     /// Dormand–Prince 5(4).
     DormandPrince,
+    /// Bogacki–Shampine 3(2).
+    BogackiShampine,
+    /// Rosenbrock–W ROS34PW2 3(2), contacts linearly implicit.
+    RosenbrockW,
     /// Runge–Kutta–Gill 4 with step doubling (the thesis).
     RungeKuttaGill,
     /// Implicit drag, extrapolated (inertial).

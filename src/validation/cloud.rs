@@ -52,6 +52,93 @@ pub fn cloud_reynolds_warning(value: f64) -> Option<String> {
     })
 }
 
+/// A sphere farther than this many cloud radii R_c from the centroid of
+/// the cloud has left it (docs/MODEL.md §1, "What the cloud does").
+pub const LEFT_AT_CLOUD_RADII: f64 = 2.0;
+
+/// What a cloud is doing at one instant (docs/MODEL.md §1): the spheres
+/// that still form it, their centroid and its velocity, their spread and
+/// shape, and how many have left.
+#[derive(Clone, Debug, PartialEq)]
+pub struct CloudShape {
+    /// Centroid of the cloud's spheres.
+    pub centroid: [f64; 3],
+    /// Mean velocity of the cloud's spheres (the centroid's velocity).
+    pub velocity: [f64; 3],
+    /// Radius of gyration about the centroid, √(mean |x − c|²).
+    pub gyration_radius: f64,
+    /// The cloud radius R_c = √(5/3) × `gyration_radius`.
+    pub cloud_radius: f64,
+    /// √(⟨(x−c_x)² + (y−c_y)²⟩ / (2 ⟨(z−c_z)²⟩)): 1 for a sphere, above 1
+    /// for a cloud flattened into a disc or a torus, below 1 for one drawn
+    /// out vertically.
+    pub aspect_ratio: f64,
+    /// Spheres in the cloud.
+    pub members: usize,
+    /// Spheres that have left it.
+    pub left: usize,
+}
+
+impl CloudShape {
+    /// The cloud among the spheres at `x` with velocities `v` (3N each): a
+    /// sphere has left when it is farther than [`LEFT_AT_CLOUD_RADII`] R_c
+    /// from the centroid, centroid and R_c being those of the spheres that
+    /// remain; found by dropping the far spheres and recomputing until no
+    /// more leave (each pass only removes, so it ends).
+    pub fn of(x: &[f64], v: &[f64]) -> Self {
+        let n = x.len() / 3;
+        let mut member = vec![true; n];
+        loop {
+            let shape = Self::of_members(x, v, &member);
+            let reach = LEFT_AT_CLOUD_RADII * shape.cloud_radius;
+            let mut dropped = false;
+            for (k, m) in member.iter_mut().enumerate() {
+                let d2: f64 = (0..3)
+                    .map(|c| (x[3 * k + c] - shape.centroid[c]).powi(2))
+                    .sum();
+                if *m && d2 > reach * reach {
+                    *m = false;
+                    dropped = true;
+                }
+            }
+            if !dropped || shape.members <= 1 {
+                return shape;
+            }
+        }
+    }
+
+    fn of_members(x: &[f64], v: &[f64], member: &[bool]) -> Self {
+        let members = member.iter().filter(|&&m| m).count();
+        let count = members.max(1) as f64;
+        let (mut c, mut u) = ([0.0; 3], [0.0; 3]);
+        for k in (0..member.len()).filter(|&k| member[k]) {
+            for d in 0..3 {
+                c[d] += x[3 * k + d];
+                u[d] += v[3 * k + d];
+            }
+        }
+        c.iter_mut().chain(u.iter_mut()).for_each(|s| *s /= count);
+        let mut second = [0.0; 3];
+        for k in (0..member.len()).filter(|&k| member[k]) {
+            for d in 0..3 {
+                second[d] += (x[3 * k + d] - c[d]).powi(2);
+            }
+        }
+        second.iter_mut().for_each(|s| *s /= count);
+        let gyration_radius = (second[0] + second[1] + second[2]).sqrt();
+        let aspect_ratio = ((second[0] + second[1]) / (2.0 * second[2])).sqrt();
+        Self {
+            centroid: c,
+            velocity: u,
+            gyration_radius,
+            cloud_radius: (5.0f64 / 3.0).sqrt() * gyration_radius,
+            aspect_ratio,
+            members,
+            left: member.len() - members,
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -66,5 +153,42 @@ mod tests {
         assert!((cloud_reynolds(&p, &v, 0.5) - expected).abs() < 1e-15);
         assert!(cloud_reynolds_warning(0.09).is_none());
         assert!(cloud_reynolds_warning(0.11).unwrap().contains("0.110"));
+    }
+
+    /// A ball of lattice points with 3 spheres put far below: those 3
+    /// have left, and the cloud's centroid, spread and shape are those of
+    /// the ball alone (a cube lattice's second moments are equal, so its
+    /// aspect ratio is 1).
+    #[test]
+    fn far_spheres_have_left_and_do_not_bias_the_cloud() {
+        let mut x = Vec::new();
+        for i in -4i32..=4 {
+            for j in -4i32..=4 {
+                for k in -4i32..=4 {
+                    if i * i + j * j + k * k <= 16 {
+                        x.extend([f64::from(i), f64::from(j), f64::from(k) + 10.0]);
+                    }
+                }
+            }
+        }
+        let ball = x.len() / 3;
+        for depth in [40.0, 60.0, 80.0] {
+            x.extend([0.0, 0.0, 10.0 - depth]);
+        }
+        let v = vec![-1.0; x.len()];
+        let shape = CloudShape::of(&x, &v);
+        assert_eq!((shape.members, shape.left), (ball, 3));
+        assert!(
+            shape
+                .centroid
+                .iter()
+                .zip([0.0, 0.0, 10.0])
+                .all(|(a, b)| (a - b).abs() < 1e-12)
+        );
+        assert!(shape.velocity.iter().all(|u| (u + 1.0).abs() < 1e-14));
+        assert!((shape.aspect_ratio - 1.0).abs() < 1e-12);
+        let alone = CloudShape::of(&x[..3 * ball], &v[..3 * ball]);
+        assert!((alone.gyration_radius - shape.gyration_radius).abs() < 1e-12);
+        assert_eq!(alone.left, 0);
     }
 }

@@ -95,7 +95,8 @@ struct Structure {
     slots: Vec<Option<usize>>,
 }
 
-/// The octree mobility operator.
+/// The octree mobility operator (its clones share every array).
+#[derive(Clone)]
 pub struct TreeMobility {
     blocks: Blocks,
     params: TreeParams,
