@@ -164,3 +164,30 @@ fn planar_clouds_forget_their_initial_arrangement() {
         "{regular} vs {random}"
     );
 }
+
+/// Issue 15, a cloud at the start (docs/VALIDATION.md): over 16 clouds
+/// each, the mean fall speed is the point-cloud speed corrected for the
+/// spheres' excluded volume, 1 + (N − 1)(1.2/R − 1.5 d²/R³)/(1 − d³/R³),
+/// within 3 standard errors of the ensemble (and at φ = 5% it is not the
+/// uncorrected 1 + 1.2 (N − 1)/R, more than 3 standard errors off), and the
+/// horizontal velocity is the drop field ¼ (U_c − 1) x z/R² to 3 standard
+/// errors.
+#[test]
+fn a_cloud_at_the_start_falls_as_the_point_cloud_theory_says() {
+    use sediment::validation::cloud_start::start_ensemble;
+    for (n, fraction) in [(1000, 0.01), (1000, 0.05), (2000, 0.05)] {
+        let e = start_ensemble(n, fraction, 0.01, 16).unwrap();
+        let t = e.theory;
+        assert!(e.speed.sigmas(t.speed) < 3.0, "N {n} φ {fraction}: {e:?}");
+        assert!(
+            e.horizontal_coefficient.sigmas(t.horizontal_coefficient) < 3.0,
+            "N {n} φ {fraction}: {e:?}"
+        );
+        if fraction >= 0.05 {
+            assert!(
+                e.speed.sigmas(t.point_speed) > 3.0,
+                "N {n} φ {fraction}: {e:?}"
+            );
+        }
+    }
+}

@@ -2,6 +2,7 @@
 //! from the library for `sediment validate` and the tests (docs/VALIDATION.md).
 
 pub mod cloud;
+pub mod cloud_start;
 pub mod hard_cases;
 pub mod twin_multipole;
 

@@ -12,6 +12,7 @@ use plots::{
 use sediment::error::Error;
 use sediment::problem::{SolveOptions, solve};
 use sediment::scene::Scene;
+use sediment::validation::cloud_start::start_ensemble;
 use sediment::validation::twin_multipole::{Coefficients, TERMS};
 use sediment::validation::{
     Pair, fit_profile, height_profile, in_centroid_frame, lattice_fall_speed, lattice_scene,
@@ -50,6 +51,18 @@ const SNAPSHOT_TIMES: [f64; 3] = [0.0, 36.0, 105.0];
 /// A planar cloud's height profile at one time: its label, the counts per
 /// height bin and the thesis's fit A z^b e^(−z/c) when it converged.
 type Profile = (String, Vec<(f64, f64)>, Option<(f64, f64, f64)>);
+
+/// Clouds at the start (spheres, volume fraction) of the ensemble table,
+/// and the clouds in each ensemble.
+const CLOUD_STARTS: [(usize, f64); 6] = [
+    (500, 0.01),
+    (1000, 0.01),
+    (2000, 0.01),
+    (500, 0.05),
+    (1000, 0.05),
+    (2000, 0.05),
+];
+const CLOUD_START_SEEDS: u64 = 16;
 
 /// Height bins of the planar clouds' profiles over the cloud's height.
 const PROFILE_BINS: f64 = 12.0;
@@ -248,6 +261,32 @@ fn validate(out: &Path) -> Result<(), Error> {
     write(&out.join("planar_fits.csv"), &fits)?;
     let path = out.join("planar_profiles.svg");
     plot_profiles(&curves, &path).map_err(plot_error(&path))?;
+
+    // Clouds at the start against the point-cloud theory (issue 15).
+    let mut csv = String::from(
+        "spheres,fraction,clouds,speed,speed_error,theory_speed,point_speed,\
+         vertical_fluctuation,fluctuation_error,theory_fluctuation,\
+         horizontal_coefficient,horizontal_error\n",
+    );
+    for (n, fraction) in CLOUD_STARTS {
+        let e = start_ensemble(n, fraction, 0.01, CLOUD_START_SEEDS)?;
+        let t = e.theory;
+        let _ = writeln!(
+            csv,
+            "{n},{fraction},{},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4}",
+            e.clouds,
+            e.speed.mean,
+            e.speed.error,
+            t.speed,
+            t.point_speed,
+            e.vertical_fluctuation.mean,
+            e.vertical_fluctuation.error,
+            t.vertical_fluctuation,
+            e.horizontal_coefficient.mean,
+            e.horizontal_coefficient.error,
+        );
+    }
+    write(&out.join("cloud_start.csv"), &csv)?;
 
     let tilt = pairs
         .iter()
