@@ -349,6 +349,79 @@ fn resumed_run_repeats_the_uninterrupted_run_exactly() {
     }
 }
 
+/// The same with the tree, whose tree is kept over steps: a resumed run
+/// rebuilds it from where it was built, so the run repeats to the bit.
+#[test]
+fn resumed_run_on_the_tree_repeats_the_uninterrupted_run_exactly() {
+    let s = scene(
+        "[physics]\ninertia = \"overdamped\"\n[solver]\nfar_field = \"tree\"\naccuracy = 1e-2\n\
+         [run]\nt_end = 0.6\noutput_interval = 0.05\ntolerance = 1e-3\n\
+         [[cloud]]\ncount = 400\ncloud_radius = 16.0\nmin_gap = 0.1\nseed = 2\n",
+    );
+    let (whole, end, outcome) = frames_from(&s, None, None);
+    assert_eq!(outcome, Outcome::Finished);
+    let steps = end.steps.accepted as usize;
+    let (mut first, progress, outcome) = frames_from(&s, None, Some(steps / 2));
+    assert_eq!(outcome, Outcome::Interrupted);
+    let restored: Progress =
+        serde_json::from_str(&serde_json::to_string(&progress).unwrap()).unwrap();
+    let (rest, _, outcome) = frames_from(&s, Some(restored), None);
+    assert_eq!(outcome, Outcome::Finished);
+    first.extend(rest);
+    assert_eq!(first, whole);
+}
+
+/// A kept tree is rebuilt once the spheres have moved too far for it (here
+/// the cloud stretched to twice its height, which its cells' lists no
+/// longer fit), the anchor moves to where it was rebuilt, and a second
+/// system given that anchor (a resumed run) builds the same tree: the same
+/// velocities to the bit.
+#[test]
+fn a_kept_tree_is_rebuilt_when_needed_and_again_from_its_anchor() {
+    use sediment::dynamics::system::System;
+    use sediment::operator::Blocks;
+    use sediment::operator::far_field::FarFieldChoice;
+    use sediment::solver::LinearOperator;
+    let s = scene(
+        "[solver]\nfar_field = \"tree\"\naccuracy = 1e-3\n\
+         [[cloud]]\ncount = 2000\ncloud_radius = 30.0\nseed = 4\n",
+    );
+    let blocks = Blocks::Translation;
+    let weights = s.weights();
+    let system = || {
+        let (far_field, first) =
+            FarFieldChoice::choose(&s.particles, blocks, &s.solver, &[&weights]);
+        System::new(&s, far_field, first)
+    };
+    let run = system();
+    let start = s.particles.positions();
+    let mut anchor = None;
+    let (_, rebuilt) = run.step_tree(&start, blocks, &mut anchor).unwrap();
+    assert!(
+        !rebuilt && anchor.is_none(),
+        "the first tree serves the start"
+    );
+    let stretched: Vec<f64> = start
+        .iter()
+        .enumerate()
+        .map(|(i, v)| if i % 3 == 2 { 2.0 * v } else { *v })
+        .collect();
+    let (tree, rebuilt) = run.step_tree(&stretched, blocks, &mut anchor).unwrap();
+    assert!(rebuilt, "the stretched cloud needs a new tree");
+    assert_eq!(anchor.as_deref(), Some(&stretched[..]));
+    let resumed = system();
+    let mut again = anchor.clone();
+    let (same, rebuilt) = resumed.step_tree(&stretched, blocks, &mut again).unwrap();
+    assert!(!rebuilt && again == anchor);
+    let p = run.particles(&stretched);
+    let velocities = |t: &sediment::operator::TreeMobility| {
+        let mut u = vec![0.0; weights.len()];
+        t.refit(&p).apply(&weights, &mut u);
+        u
+    };
+    assert_eq!(velocities(&tree), velocities(&same));
+}
+
 /// Reliability 2, finding 8: a checkpoint's state is checked against the
 /// run before it is resumed: its model and size, finite values, a positive
 /// step, a time that fits its frame counter.

@@ -15,8 +15,9 @@ fn stimson_jeffery_has_its_known_limits_and_rpy_errs_at_order_l_to_the_minus_4()
         let exact = stimson_jeffery_speed(l);
         let rpy = pair(l, 0.0).unwrap().fall;
         // RPY is exact to O(l⁻³): 1 + 3/(2l) − 1/l³. The exact solution's
-        // next term is +15/(4 l⁴) from the method of reflections, so RPY's
-        // error is 15/(4 l⁴) up to O(l⁻⁵): within 20% of it at l ≥ 8.
+        // next term is −15/(4 l⁴) from the method of reflections, so RPY
+        // falls too fast by 15/(4 l⁴) up to O(l⁻⁵): within 20% of it at
+        // l ≥ 8.
         let next = 15.0 / (4.0 * l.powi(4));
         assert!(
             ((rpy - exact) / next - 1.0).abs() < 0.2,
@@ -129,7 +130,7 @@ fn denser_lattices_fall_faster() {
     use sediment::validation::lattice_fall_speed;
     let speeds: Vec<f64> = [0.5, 1.0, 4.0]
         .iter()
-        .map(|&d| lattice_fall_speed(d, 5.0).unwrap())
+        .map(|&d| lattice_fall_speed(d, 5.0).unwrap().1)
         .collect();
     assert!(speeds.windows(2).all(|w| w[1] > w[0]), "{speeds:?}");
     // Pinned: the spacing-5 lattice falls at 4.44 times a single sphere's

@@ -12,6 +12,6 @@ this package is docs/SCENES.md ("Python") in the sediment repository.
 """
 
 from ._sediment import Mobility, SceneError, load_scene, run
-from ._trajectory import load_trajectory
+from ._trajectory import load_diagnostics, load_trajectory
 
-__all__ = ["Mobility", "SceneError", "load_scene", "run", "load_trajectory"]
+__all__ = ["Mobility", "SceneError", "load_scene", "run", "load_trajectory", "load_diagnostics"]

@@ -1,4 +1,5 @@
-"""Reading a run directory's trajectory.csv into numpy arrays."""
+"""Reading a run directory's trajectory.csv and diagnostics.csv into numpy
+arrays."""
 
 import os
 
@@ -6,6 +7,9 @@ import numpy as np
 
 #: The fixed header of DIR/trajectory.csv (docs/SCENES.md, "sediment run").
 HEADER = "t,id,x,y,z,vx,vy,vz,wx,wy,wz"
+
+#: The fixed first columns of DIR/diagnostics.csv (docs/SCENES.md).
+DIAGNOSTICS_HEADER = "t,cx,cy,cz,vx,vy,vz,rg"
 
 
 def load_trajectory(out):
@@ -44,3 +48,29 @@ def load_trajectory(out):
         "velocities": table[:, :, 5:8].copy(),
         "angular_velocities": table[:, :, 8:11].copy(),
     }
+
+
+def load_diagnostics(out):
+    """What the cloud of the run in directory ``out`` (or of the diagnostics
+    CSV ``out`` itself) did, frame by frame, as a dict of ``(F,)`` numpy
+    arrays keyed by the file's columns: ``t``, the centroid ``cx, cy, cz``
+    of the cloud's spheres, its velocity ``vx, vy, vz``, the radius of
+    gyration ``rg``, ``cloud_radius``, ``aspect_ratio``, ``members``,
+    ``left`` (spheres farther than 2 R_c) and ``fallen`` (distance fallen in
+    initial cloud radii); docs/MODEL.md §1 defines them. Only whole rows are
+    returned.
+    """
+    path = os.fspath(out)
+    if os.path.isdir(path):
+        path = os.path.join(path, "diagnostics.csv")
+    with open(path, encoding="utf-8") as f:
+        header = f.readline().strip()
+        if not header.startswith(DIAGNOSTICS_HEADER):
+            raise ValueError(
+                f"out: {path} is not a sediment diagnostics file (header {header!r}, "
+                f"expected it to begin {DIAGNOSTICS_HEADER!r})"
+            )
+        rows = [line for line in f if line.endswith("\n")]
+    names = header.split(",")
+    table = np.loadtxt(rows, delimiter=",", ndmin=2) if rows else np.empty((0, len(names)))
+    return {name: table[:, k].copy() for k, name in enumerate(names)}

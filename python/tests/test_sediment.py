@@ -207,6 +207,22 @@ def test_run_writes_what_load_trajectory_reads(tmp_path):
     assert again["steps_accepted"] == summary["steps_accepted"]
 
 
+def test_run_writes_what_load_diagnostics_reads(tmp_path):
+    scene = REPO / "scenarios" / "square_vertical.toml"
+    out = tmp_path / "run"
+    sediment.run(scene, out, t_end=10.0, threads=1)
+    d = sediment.load_diagnostics(out)
+    tr = sediment.load_trajectory(out)
+    np.testing.assert_array_equal(d["t"], tr["t"])
+    # Four spheres, none left: the centroid and its velocity are the means.
+    np.testing.assert_allclose(d["cz"], tr["positions"][:, :, 2].mean(axis=1), rtol=1e-12)
+    np.testing.assert_allclose(d["vz"], tr["velocities"][:, :, 2].mean(axis=1), rtol=1e-12)
+    assert d["members"].tolist() == [4.0] * 11 and d["left"].tolist() == [0.0] * 11
+    assert d["fallen"][0] == 0.0 and d["fallen"][-1] > 0.0
+    with pytest.raises(ValueError, match="not a sediment diagnostics file"):
+        sediment.load_diagnostics(out / "trajectory.csv")
+
+
 def test_load_trajectory_returns_only_whole_frames(tmp_path):
     path = tmp_path / "trajectory.csv"
     rows = ["t,id,x,y,z,vx,vy,vz,wx,wy,wz"]

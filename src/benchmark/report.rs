@@ -110,8 +110,10 @@ impl Sets {
                     vec![
                         setting("dormand-prince", 1e-6),
                         setting("dormand-prince", 1e-3),
+                        setting("bogacki-shampine", 1e-3),
                         setting("auto", 1e-3),
                         setting("dormand-prince", 1e-2),
+                        setting("bogacki-shampine", 1e-2),
                         setting("rosenbrock-w", 1e-2),
                         setting("auto", 1e-2),
                     ],
@@ -159,6 +161,7 @@ impl Sets {
                     setting("dormand-prince", 1e-6),
                     setting("bogacki-shampine", 1e-2),
                     setting("rosenbrock-w", 1e-2),
+                    setting("auto", 1e-2),
                 ],
             )],
             cluster_sparse: 19_000,
@@ -958,9 +961,9 @@ fn scaling_section(
         "`sediment run` (a child process each, `--threads {}`) on clouds of unit \
          spheres at volume fraction {:.1}% (as scenarios/cloud_1000.toml), \
          overdamped (chosen by `auto`: St ≈ 10⁻⁴), at the default step tolerance, \
-         with the integrator and far field `auto` picks (the tree from {} spheres, \
-         with Bogacki–Shampine; Dormand–Prince on exact sums). Memory is the run's \
-         peak resident memory (from its summary.json).",
+         with the integrator and far field `auto` picks (the tree from {} spheres; \
+         Dormand–Prince while no spheres touch, Bogacki–Shampine while any do). \
+         Memory is the run's peak resident memory (from its summary.json).",
         machine.threads,
         RUN_FRACTION * 100.0,
         sediment::operator::far_field::tree_from(1e-3)
@@ -1061,8 +1064,9 @@ fn long_runs_section(
          overdamped, contacts k = 1000, far field `auto`), followed from t = 0 for \
          the fall given in initial cloud radii R₀ (measured: the centroid's drop in \
          DIR/diagnostics.csv over R₀ = √(5/3) × the r.m.s. radius at t = 0), with \
-         each integrator (`--integrator`; `auto` is Bogacki–Shampine 3(2) on the \
-         tree, Dormand–Prince 5(4) on exact sums) and step tolerance \
+         each integrator (`--integrator`; `auto` takes Dormand–Prince 5(4) while no \
+         spheres touch, Bogacki–Shampine 3(2) while any do, Rosenbrock–W while stiff \
+         contacts last) and step tolerance \
          (`--step-tolerance`, a_ref per step; 1e-6 is the default). `direct products \
          per R₀` is the wall time per R₀ over one exact direct product of the same \
          cloud timed in this run; `100 R₀` extrapolates the rate per R₀, which \

@@ -14,7 +14,7 @@ use super::integrate::{
 };
 use super::model::{Dynamics, Model, rotational_inertia, stokes_numbers};
 use super::rosenbrock::{diagonal_step, ros34pw2};
-use super::system::{System, WorkStats};
+use super::system::{StepContacts, System, WorkStats};
 use crate::error::Error;
 use crate::operator::Blocks;
 use crate::operator::far_field::{FarFieldChoice, FarFieldReport, Operator};
@@ -60,6 +60,9 @@ pub struct StepStats {
     /// Steps accepted from the Rosenbrock–W method.
     #[serde(default)]
     pub rosenbrock: u64,
+    /// Steps accepted from Bogacki–Shampine.
+    #[serde(default)]
+    pub bogacki_shampine: u64,
 }
 
 impl StepStats {
@@ -177,9 +180,11 @@ pub struct Simulation<'a> {
     pub scheme: Scheme,
     /// One sentence: why this integrator.
     pub scheme_reason: String,
-    /// Whether steps over which the touching pairs stay the same are taken
-    /// by the Rosenbrock–W method instead (`auto`, overdamped, contacts).
-    pub rosenbrock_for_lasting_contacts: bool,
+    /// Whether the scheme is chosen step by step from the contacts (`auto`,
+    /// overdamped, contacts on): Dormand–Prince while no spheres touch,
+    /// Bogacki–Shampine while any do, the Rosenbrock–W method while stiff
+    /// contacts last.
+    pub by_contacts: bool,
     /// The run's settings.
     pub options: RunOptions,
     /// The far field used, and why.
@@ -202,14 +207,17 @@ impl<'a> Simulation<'a> {
             model.dynamics,
             far_field.is_tree(),
         )?;
-        let rosenbrock_for_lasting_contacts = options.integrator == Integrator::Auto
+        let by_contacts = options.integrator == Integrator::Auto
             && model.dynamics == Dynamics::Overdamped
             && scene.physics.contacts;
-        if rosenbrock_for_lasting_contacts {
-            scheme_reason.push_str(
-                "; Rosenbrock–W ROS34PW2 3(2) for the steps over which the touching pairs stay \
-                 the same and their springs would hold an explicit step at its stability limit",
-            );
+        if by_contacts {
+            scheme_reason = "auto: Dormand–Prince 5(4) while no spheres touch; \
+                             Bogacki–Shampine 3(2) while any do, since contact onsets then set \
+                             the step of every order alike and the lower one takes it for half \
+                             the products; Rosenbrock–W ROS34PW2 3(2) for the steps over which \
+                             the touching pairs stay the same and their springs would hold an \
+                             explicit step at its stability limit"
+                .to_owned();
         }
         let frames = options.t_end / options.output_interval + 2.0;
         if frames > MAX_FRAMES as f64 {
@@ -237,7 +245,7 @@ impl<'a> Simulation<'a> {
             model,
             scheme,
             scheme_reason,
-            rosenbrock_for_lasting_contacts,
+            by_contacts,
             options,
             blocks,
             inertia,
@@ -423,8 +431,10 @@ impl<'a> Simulation<'a> {
                 progress.state = trial.state;
                 derivative = trial.derivative;
                 progress.steps.accept(h);
-                if trial.scheme == Scheme::RosenbrockW {
-                    progress.steps.rosenbrock += 1;
+                match trial.scheme {
+                    Scheme::RosenbrockW => progress.steps.rosenbrock += 1,
+                    Scheme::BogackiShampine => progress.steps.bogacki_shampine += 1,
+                    _ => {}
                 }
             } else {
                 progress.steps.rejected += 1;
@@ -475,15 +485,9 @@ impl<'a> Simulation<'a> {
                     Some(k) if !rebuilt => k,
                     _ => f(x)?,
                 };
-                // Lasting contacts stiff enough to hold the explicit step at
-                // its stability limit go to the Rosenbrock–W method.
-                let lasting = match self.rosenbrock_for_lasting_contacts {
-                    true => self.system.lasting_contact_rate(x, &k1, h),
-                    false => None,
-                };
-                let scheme = match lasting {
-                    Some(rate) if h * rate > self.scheme.stability_limit() => Scheme::RosenbrockW,
-                    _ => self.scheme,
+                let scheme = match self.by_contacts {
+                    true => scheme_for(self.system.step_contacts(x, &k1, h), h),
+                    false => self.scheme,
                 };
                 let trial = match scheme {
                     Scheme::RungeKuttaGill => {
@@ -650,14 +654,29 @@ impl<'a> Simulation<'a> {
     }
 }
 
+/// The scheme of one step under `auto` with contacts (docs/MODEL.md §6):
+/// Dormand–Prince while no spheres touch; while any do, Bogacki–Shampine,
+/// or the Rosenbrock–W method when the contacts last through the step and
+/// `h` times their rate exceeds Bogacki–Shampine's stability limit.
+fn scheme_for(contacts: StepContacts, h: f64) -> Scheme {
+    let explicit = Scheme::BogackiShampine;
+    match contacts {
+        StepContacts {
+            touching: false, ..
+        } => Scheme::DormandPrince,
+        StepContacts {
+            lasting_rate: Some(rate),
+            ..
+        } if h * rate > explicit.stability_limit() => Scheme::RosenbrockW,
+        _ => explicit,
+    }
+}
+
 /// The integrator of a run and why (docs/MODEL.md §6). `auto`, overdamped:
-/// on the tree, Bogacki–Shampine, whose third order is as much as products
-/// carrying the tree's error can use; on exact sums, Dormand–Prince. With
-/// contacts, [`Simulation::new`] adds the Rosenbrock–W method for the steps
-/// over which the touching pairs stay the same: it frees the step from
-/// contacts that last (a resting pair, a pile), while where contacts come
-/// and go (a settling cloud) their onsets set the step of every method
-/// alike, and the explicit pairs take it for fewer products.
+/// Dormand–Prince, exact sums or tree alike (the tree is refitted over the
+/// steps, so its error is a smooth perturbation of the velocity field that
+/// a higher order integrates as well as the exact one). With contacts,
+/// [`Simulation::new`] chooses step by step instead ([`scheme_for`]).
 fn choose_scheme(
     scene: &Scene,
     integrator: Integrator,
@@ -665,17 +684,17 @@ fn choose_scheme(
     tree: bool,
 ) -> Result<(Scheme, String), Error> {
     Ok(match (integrator, dynamics) {
-        (Integrator::Auto, Dynamics::Overdamped) if tree => (
-            Scheme::BogackiShampine,
-            "auto: Bogacki–Shampine 3(2), three products a step: products that carry the \
-             tree's error gain nothing from a higher order"
-                .to_owned(),
-        ),
         (Integrator::Auto, Dynamics::Overdamped) => (
             Scheme::DormandPrince,
-            "auto: Dormand–Prince 5(4), embedded error estimate, for the smooth overdamped \
-             model on exact sums"
-                .to_owned(),
+            format!(
+                "auto: Dormand–Prince 5(4), embedded error estimate, for the smooth overdamped \
+                 model{}",
+                if tree {
+                    " (the tree, refitted over the steps, gives a smooth velocity field)"
+                } else {
+                    ""
+                }
+            ),
         ),
         (Integrator::Auto, Dynamics::Inertial) => (
             Scheme::ImplicitDrag,

@@ -34,6 +34,16 @@ pub struct WorkStats {
     pub max_contact_pairs: u64,
 }
 
+/// The contacts of one step ([`System::step_contacts`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct StepContacts {
+    /// Spheres touch at the step's start.
+    pub touching: bool,
+    /// The same pairs touch at its predicted end: the largest bound
+    /// `k (1/a_i + 1/a_j)` on their springs' relaxation rate.
+    pub lasting_rate: Option<f64>,
+}
+
 /// A tree kept from step to step, and the positions it was built at.
 struct KeptTree {
     anchor: Vec<f64>,
@@ -216,15 +226,14 @@ impl<'a> System<'a> {
         ContactJacobian::at(&self.particles(x), k, self.planar)
     }
 
-    /// The stiffest lasting contact of a step of size `h` from `x`: when
-    /// spheres touch at `x` and the same pairs touch at the Euler
-    /// prediction `x + h u` (`u` the velocities at `x`), the largest
+    /// The contacts of a step of size `h` from `x` (docs/MODEL.md §6):
+    /// whether spheres touch at `x`, and, when the same pairs touch at the
+    /// Euler prediction `x + h u` (`u` the velocities at `x`), the largest
     /// `k (1/a_i + 1/a_j)` over them, a bound on the springs' relaxation
-    /// rate `k m` (m ≤ the sum of the two self-mobilities); `None` when no
-    /// spheres touch or the pairs change (docs/MODEL.md §6).
-    pub fn lasting_contact_rate(&self, x: &[f64], u: &[f64], h: f64) -> Option<f64> {
+    /// rate `k m` (m ≤ the sum of the two self-mobilities).
+    pub fn step_contacts(&self, x: &[f64], u: &[f64], h: f64) -> StepContacts {
         if !self.scene.physics.contacts {
-            return None;
+            return StepContacts::default();
         }
         let pairs = |x: &[f64]| -> Vec<(usize, usize)> {
             crate::neighbors::overlapping_pairs(&self.particles(x), 1.0)
@@ -233,17 +242,21 @@ impl<'a> System<'a> {
                 .collect()
         };
         let now = pairs(x);
-        let predicted: Vec<f64> = x.iter().zip(u).map(|(x, u)| x + h * u).collect();
-        if now.is_empty() || now != pairs(&predicted) {
-            return None;
+        if now.is_empty() {
+            return StepContacts::default();
         }
+        let predicted: Vec<f64> = x.iter().zip(u).map(|(x, u)| x + h * u).collect();
         let a = &self.scene.particles.radius;
         let k = self.scene.physics.stiffness;
-        Some(
+        let lasting_rate = (now == pairs(&predicted)).then(|| {
             now.iter()
                 .map(|&(i, j)| k * (1.0 / a[i] + 1.0 / a[j]))
-                .fold(0.0, f64::max),
-        )
+                .fold(0.0, f64::max)
+        });
+        StepContacts {
+            touching: true,
+            lasting_rate,
+        }
     }
 
     /// The overlaps at `x`: the largest δ = a_i + a_j − r in a_ref, the

@@ -195,6 +195,9 @@ pub struct RunSummary<'a> {
     /// Steps the Rosenbrock–W method took (all of them when asked for; with
     /// `auto`, those over which the touching pairs stayed the same).
     pub rosenbrock_steps: u64,
+    /// Steps Bogacki–Shampine took (with `auto` and contacts, those with
+    /// spheres touching at the start).
+    pub bogacki_shampine_steps: u64,
     /// Mobility operators built.
     pub operators_built: u64,
     /// Mobility products.
@@ -264,6 +267,7 @@ impl<'a> RunSummary<'a> {
             smallest_step: progress.steps.smallest,
             largest_step: progress.steps.largest,
             rosenbrock_steps: progress.steps.rosenbrock,
+            bogacki_shampine_steps: progress.steps.bogacki_shampine,
             operators_built: progress.work.operators,
             mobility_products: progress.work.products,
             gmres_iterations: progress.work.gmres_iterations,

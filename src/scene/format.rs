@@ -83,10 +83,10 @@ pub struct RawRun {
     pub integrator: Option<Integrator>,
 }
 
-/// `[run] integrator`: the time integrator (docs/MODEL.md §6); `auto` takes
-/// the Rosenbrock–W method for the overdamped model with contacts,
-/// Bogacki–Shampine (tree) or Dormand–Prince (exact sums) without, and
-/// implicit drag for the inertial one.
+/// `[run] integrator`: the time integrator (docs/MODEL.md §6); `auto` takes,
+/// for the overdamped model, Dormand–Prince while no spheres touch,
+/// Bogacki–Shampine while any do and the Rosenbrock–W method while stiff
+/// contacts last, and implicit drag for the inertial one.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize, serde::Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Integrator {

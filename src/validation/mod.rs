@@ -190,10 +190,10 @@ pub fn in_centroid_frame(frames: &[Positions]) -> Vec<Positions> {
         .collect()
 }
 
-/// Mean fall speed of the 32-sphere lattice of thesis fig. 42 at `t`, for
-/// a number density `density` times the spacing-5 lattice's (spacing
-/// `5 / density^(1/3)`), overdamped, no rotation.
-pub fn lattice_fall_speed(density: f64, t: f64) -> Result<f64, Error> {
+/// Mean fall speed of the 32-sphere lattice of thesis fig. 42 at t = 0 and
+/// at `t`, for a number density `density` times the spacing-5 lattice's
+/// (spacing `5 / density^(1/3)`), overdamped, no rotation.
+pub fn lattice_fall_speed(density: f64, t: f64) -> Result<(f64, f64), Error> {
     let spacing = 5.0 / density.cbrt();
     let text = format!(
         "[physics]\ninertia = \"overdamped\"\n[run]\nt_end = {t:?}\noutput_interval = {t:?}\n\
@@ -206,17 +206,17 @@ pub fn lattice_fall_speed(density: f64, t: f64) -> Result<f64, Error> {
         RunOptions::from_scene(&scene),
     )?;
     let mut progress = sim.start();
-    let mut speed = 0.0;
+    let mut speeds = Vec::new();
     sim.advance(
         &mut progress,
         |f, _| {
             let n = (f.v.len() / 3) as f64;
-            speed = -f.v.iter().skip(2).step_by(3).sum::<f64>() / n;
+            speeds.push(-f.v.iter().skip(2).step_by(3).sum::<f64>() / n);
             Ok(())
         },
         || false,
     )?;
-    Ok(speed)
+    Ok((speeds[0], speeds[speeds.len() - 1]))
 }
 
 /// Number density of a planar cloud's spheres against height above its

@@ -38,8 +38,17 @@ const DISTANCES: [f64; 12] = [
 const ANGLES: [f64; 3] = [0.0, 45.0, 90.0];
 /// Spacings of the rotating square and cube (thesis fig. 32).
 const SPACINGS: [f64; 4] = [3.0, 4.0, 5.0, 6.0];
-/// Number densities of fig. 42, relative to the spacing-5 lattice.
-const DENSITIES: [f64; 5] = [0.125, 0.5, 1.0, 4.0, 8.0];
+/// Number densities of fig. 42, relative to the spacing-5 lattice: spacings
+/// 10, 6.30, 5, 3.15, 2.5, 2.2 and 2 (touching).
+const DENSITIES: [f64; 7] = [
+    0.125,
+    0.5,
+    1.0,
+    4.0,
+    8.0,
+    125.0 / (2.2 * 2.2 * 2.2),
+    125.0 / 8.0,
+];
 /// Nearest distance of the broadside exact values: the series' terms fall as
 /// (2/l)^k, 0.889¹⁵⁰ ≈ 2·10⁻⁸ at 2.25 (see [`sediment::validation::twin_multipole`]).
 const EXACT_BROADSIDE_FROM: f64 = 2.25;
@@ -207,13 +216,14 @@ fn validate(out: &Path) -> Result<(), Error> {
         plot_top_view(&scene, &solution.velocities, caption, &path).map_err(plot_error(&path))?;
     }
 
-    // Mean fall speed at t = 5 against number density (fig. 42).
-    let mut csv = String::from("density,mean_fall_speed\n");
+    // Mean fall speed at t = 0 and t = 5 against number density (fig. 42).
+    let mut csv = String::from("density,spacing,mean_fall_speed_t0,mean_fall_speed\n");
     let mut speeds = Vec::new();
     for density in DENSITIES {
-        let v = lattice_fall_speed(density, 5.0)?;
-        let _ = writeln!(csv, "{density},{v:.5}");
-        speeds.push((density, v));
+        let (v0, v) = lattice_fall_speed(density, 5.0)?;
+        let spacing = 5.0 / density.cbrt();
+        let _ = writeln!(csv, "{density:.4},{spacing:.2},{v0:.5},{v:.5}");
+        speeds.push((density, v0, v));
     }
     write(&out.join("fall_speed_density.csv"), &csv)?;
     let path = out.join("fall_speed_density.svg");

@@ -231,22 +231,25 @@ pub fn plot_snapshots(
 }
 
 /// Mean fall speed against number density, log density axis (fig. 42).
-pub fn plot_speeds(points: &[(f64, f64)], path: &Path) -> Result<(), Box<dyn std::error::Error>> {
+pub fn plot_speeds(
+    points: &[(f64, f64, f64)],
+    path: &Path,
+) -> Result<(), Box<dyn std::error::Error>> {
     let root = SVGBackend::new(path, (760, 520)).into_drawing_area();
     root.fill(&WHITE)?;
-    let top = points.iter().map(|p| p.1).fold(1.0, f64::max) * 1.15;
+    let top = points.iter().map(|p| p.2.max(p.1)).fold(1.0, f64::max) * 1.15;
     let mut chart = ChartBuilder::on(&root)
         .caption(
-            "32-sphere lattice: mean fall speed at t = 5 (thesis fig. 42)",
+            "32-sphere lattice: mean fall speed at t = 0 and t = 5 (thesis fig. 42)",
             ("sans-serif", 20),
         )
         .margin(15)
         .x_label_area_size(45)
         .y_label_area_size(60)
         .build_cartesian_2d(
-            (0.1..10.0)
+            (0.1..20.0)
                 .log_scale()
-                .with_key_points(vec![0.125, 0.25, 0.5, 1.0, 2.0, 4.0, 8.0]),
+                .with_key_points(vec![0.125, 0.25, 0.5, 1.0, 2.0, 4.0, 8.0, 16.0]),
             0.0..top,
         )?;
     chart
@@ -255,12 +258,28 @@ pub fn plot_speeds(points: &[(f64, f64)], path: &Path) -> Result<(), Box<dyn std
         .y_desc("mean fall speed (single sphere's = 1)")
         .x_label_formatter(&|d| format!("{d}"))
         .draw()?;
-    let colour = Palette99::pick(0).to_rgba();
-    chart.draw_series(LineSeries::new(
-        points.iter().copied(),
-        colour.stroke_width(2),
-    ))?;
-    chart.draw_series(points.iter().map(|&p| Circle::new(p, 4, colour.filled())))?;
+    for (k, (label, at)) in [("t = 0", 1usize), ("t = 5", 2)].into_iter().enumerate() {
+        let colour = Palette99::pick(k).to_rgba();
+        let series: Vec<(f64, f64)> = points
+            .iter()
+            .map(|p| (p.0, if at == 1 { p.1 } else { p.2 }))
+            .collect();
+        chart
+            .draw_series(LineSeries::new(series.clone(), colour.stroke_width(2)))?
+            .label(label)
+            .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], colour.stroke_width(2)));
+        chart.draw_series(
+            series
+                .into_iter()
+                .map(|p| Circle::new(p, 4, colour.filled())),
+        )?;
+    }
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperLeft)
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .draw()?;
     root.present()?;
     Ok(())
 }
