@@ -61,11 +61,6 @@ impl ContactJacobian {
         }
     }
 
-    /// Whether no sphere touches another (then `J = 0`).
-    pub fn is_empty(&self) -> bool {
-        self.groups.is_empty()
-    }
-
     /// The spheres in contact.
     pub fn spheres(&self) -> usize {
         self.groups.iter().map(|g| g.spheres.len()).sum()
