@@ -124,7 +124,8 @@ impl fmt::Display for Error {
             } => write!(
                 f,
                 "{}: integrator {integrator:?} does not integrate the {dynamics:?} model \
-                 (overdamped: dormand_prince or runge_kutta_gill; inertial: implicit_drag)",
+                 (overdamped: dormand_prince, bogacki_shampine, rosenbrock_w or runge_kutta_gill; \
+                 inertial: implicit_drag or runge_kutta_gill)",
                 scene.display()
             ),
             Self::Resume { path, why } => write!(f, "{}: {why}", path.display()),

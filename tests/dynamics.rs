@@ -97,17 +97,29 @@ fn one_sphere_falls_at_minus_one() {
     }
 }
 
+/// Both inertial integrators: implicit drag, and Runge–Kutta–Gill with step
+/// doubling (the thesis's scheme for its inertial model, explicit in the
+/// drag).
 #[test]
 fn inertial_sphere_reaches_minus_one_on_the_stokes_time() {
+    for integrator in ["implicit_drag", "runge_kutta_gill"] {
+        inertial_sphere_with(integrator);
+    }
+}
+
+fn inertial_sphere_with(integrator: &str) {
     // A sphere from rest: St dV/dt = −1 − V, so V(t) = −(1 − e^{−t/St}) and
     // z(t) = −t + St (1 − e^{−t/St}).
-    let text = "[physics]\ninertia = \"inertial\"\n[run]\nt_end = 0.01\n\
-                output_interval = 0.0007177777777777777\ntolerance = 1e-9\n\
-                [[particle]]\nposition = [0.0, 0.0, 0.0]\n";
-    let s = scene(text);
+    let text = format!(
+        "[physics]\ninertia = \"inertial\"\n[run]\nt_end = 0.01\n\
+         output_interval = 0.0007177777777777777\ntolerance = 1e-9\n\
+         integrator = \"{integrator}\"\n\
+         [[particle]]\nposition = [0.0, 0.0, 0.0]\n"
+    );
+    let s = scene(&text);
     let st = stokes_numbers(&s)[0];
     assert!((st - 0.0007177777777777777).abs() < 1e-18);
-    let f = frames(text);
+    let f = frames(&text);
     for frame in &f {
         let decay = (-frame.t / st).exp();
         let v = -(1.0 - decay);
@@ -117,12 +129,12 @@ fn inertial_sphere_reaches_minus_one_on_the_stokes_time() {
         // carry the position tolerance divided by the step, ~1e-5.
         assert!(
             (frame.x[0][2] - z).abs() < 1e-7,
-            "z {} vs {z}",
+            "{integrator}: z {} vs {z}",
             frame.x[0][2]
         );
         assert!(
             (frame.v[0][2] - v).abs() < 1e-4,
-            "v {} vs {v}",
+            "{integrator}: v {} vs {v}",
             frame.v[0][2]
         );
     }
@@ -556,6 +568,34 @@ fn third_order_pairs_keep_the_trajectory_within_the_step_tolerance() {
         // And the error is not trivially small: these are third-order steps.
         assert!(error > 1e-12, "{integrator}: error {error:e}");
     }
+}
+
+/// Issue 15, inertial clouds: the implicit-drag solves stop where their
+/// residual cannot move the positions by a tenth of the step tolerance
+/// (docs/MODEL.md §6), and the trajectory stays within the step tolerance
+/// of the same run with every solve exact (dense LU): after n accepted
+/// steps at tolerance τ the two differ by at most n τ (each step's local
+/// error, solves included, within τ; a settling cloud over two of its
+/// Stokes times does not amplify errors).
+#[test]
+fn inertial_solves_matched_to_the_step_keep_the_trajectory_within_its_tolerance() {
+    let cloud = |method: &str| {
+        format!(
+            "[fluid]\nreynolds = 0.5294117647058824\n[physics]\ninertia = \"inertial\"\n\
+             [solver]\nmethod = \"{method}\"\n\
+             [[cloud]]\ncount = 30\ncloud_radius = 7.0\nmin_gap = 0.5\nseed = 3\n\
+             [run]\nt_end = 0.2\noutput_interval = 0.2\ntolerance = 1e-5"
+        )
+    };
+    let (_, exact) = run_with(&cloud("lu"), "implicit_drag");
+    let (steps, matched) = run_with(&cloud("gmres"), "implicit_drag");
+    let error = (0..30)
+        .map(|s| distance(matched.x[s], exact.x[s]))
+        .fold(0.0, f64::max);
+    assert!(
+        error <= steps as f64 * 1e-5,
+        "error {error:e} after {steps} steps"
+    );
 }
 
 /// Issue 15 (thesis fidelity): a run without contacts whose spheres run

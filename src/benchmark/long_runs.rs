@@ -4,7 +4,7 @@
 //! same cloud measured in the same run (so the ratio carries no machine
 //! noise between runs of different days).
 
-use super::scaling::{RUN_FRACTION, RunPoint, run_cloud, scene_text};
+use super::scaling::{CloudPhysics, MAGMA, RUN_FRACTION, RunPoint, run_cloud, scene_text};
 use super::timed;
 use sediment::error::Error;
 use sediment::operator::{Blocks, DirectMobility};
@@ -58,8 +58,9 @@ pub fn span_for(n: usize, radii: f64) -> f64 {
 /// The direct product's time for the run's cloud of `n` at its start: the
 /// fastest of `repeats` (at least one).
 fn direct_product_seconds(n: usize, repeats: usize) -> f64 {
-    let scene = sediment::scene::Scene::parse(&scene_text(n, 1.0), Path::new("<bench cloud>"))
-        .expect("bench clouds are valid scenes");
+    let scene =
+        sediment::scene::Scene::parse(&scene_text(n, 1.0, MAGMA), Path::new("<bench cloud>"))
+            .expect("bench clouds are valid scenes");
     let op = DirectMobility::new(&scene.particles, Blocks::Translation);
     let f = scene.weights();
     let mut u = vec![0.0; f.len()];
@@ -92,11 +93,50 @@ pub fn long_runs(
                 "--step-tolerance".to_owned(),
                 format!("{:e}", s.tolerance),
             ];
-            let run = run_cloud(n, span, threads, work, &flags)?;
+            let run = run_cloud(n, span, MAGMA, threads, work, &flags)?;
             Ok(LongRun {
                 run,
                 direct_product,
             })
         })
         .collect()
+}
+
+/// The Stokes number of the inertial bench clouds.
+pub const INERTIAL_STOKES: f64 = 0.1;
+
+/// The bench cloud's fluid at Stokes number `stokes` with `inertia`: unit
+/// spheres of density ratio 1.2, `St = a³ (γ + ½) Re / 9` (docs/MODEL.md §2),
+/// so `Re = 9 St / 1.7`.
+fn at_stokes(stokes: f64, inertia: &'static str) -> CloudPhysics {
+    CloudPhysics {
+        reynolds: 9.0 * stokes / 1.7,
+        inertia,
+    }
+}
+
+/// The cloud of `n` at St = [`INERTIAL_STOKES`], overdamped and then
+/// inertial, each for the time the overdamped magma cloud takes to fall
+/// `radii` R₀, at step tolerance `tolerance` (the default integrators).
+pub fn inertial_against_overdamped(
+    n: usize,
+    radii: f64,
+    tolerance: f64,
+    threads: usize,
+    work: &Path,
+) -> Result<[RunPoint; 2], Error> {
+    let span = span_for(n, radii);
+    let flags = ["--step-tolerance".to_owned(), format!("{tolerance:e}")];
+    let run = |inertia| {
+        say!("bench: {inertia} cloud, N = {n}, St = {INERTIAL_STOKES}, {span:.3} time units");
+        run_cloud(
+            n,
+            span,
+            at_stokes(INERTIAL_STOKES, inertia),
+            threads,
+            work,
+            &flags,
+        )
+    };
+    Ok([run("overdamped")?, run("inertial")?])
 }

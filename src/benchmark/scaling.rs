@@ -19,6 +19,7 @@ pub struct RunPoint {
     pub steps: u64,
     pub rejected: u64,
     pub products: u64,
+    pub gmres_iterations: u64,
     pub far_field: String,
     pub theta: Option<f64>,
     pub peak_mib: f64,
@@ -38,28 +39,47 @@ impl RunPoint {
     }
 }
 
-/// The scene text of a cloud of `n` (overdamped: St ≈ 10⁻⁴, `auto`).
-pub fn scene_text(n: usize, span: f64) -> String {
+/// The fluid and model of a bench cloud.
+#[derive(Clone, Copy, Debug)]
+pub struct CloudPhysics {
+    /// `[fluid] reynolds`.
+    pub reynolds: f64,
+    /// `[physics] inertia`.
+    pub inertia: &'static str,
+}
+
+/// The thesis's magma case: St ≈ 10⁻⁴, overdamped by `auto`.
+pub const MAGMA: CloudPhysics = CloudPhysics {
+    reynolds: 0.0038,
+    inertia: "auto",
+};
+
+/// The scene text of a cloud of `n` (density ratio 1.2) with `physics`.
+pub fn scene_text(n: usize, span: f64, physics: CloudPhysics) -> String {
     let radius = (n as f64 / RUN_FRACTION).cbrt() + 1.0;
+    let CloudPhysics { reynolds, inertia } = physics;
     format!(
         "name = \"bench cloud of {n}\"\n\
-         [fluid]\ndensity_ratio = 1.2\nreynolds = 0.0038\n\
+         [fluid]\ndensity_ratio = 1.2\nreynolds = {reynolds:?}\n\
+         [physics]\ninertia = \"{inertia}\"\n\
          [run]\nt_end = {span:?}\noutput_interval = {span:?}\n\
          [[cloud]]\ncount = {n}\ncloud_radius = {radius:?}\nmin_gap = 0.1\nseed = 1\n"
     )
 }
 
-/// Runs `sediment run` on a cloud of `n` for `span` time units in `work`,
-/// with the further command-line flags `flags` (`--integrator`, …).
+/// Runs `sediment run` on a cloud of `n` with `physics` for `span` time
+/// units in `work`, with the further command-line flags `flags`
+/// (`--integrator`, …).
 pub fn run_cloud(
     n: usize,
     span: f64,
+    physics: CloudPhysics,
     threads: usize,
     work: &Path,
     flags: &[String],
 ) -> Result<RunPoint, Error> {
     let scene = work.join(format!("cloud_{n}.toml"));
-    std::fs::write(&scene, scene_text(n, span)).map_err(Error::io(&scene))?;
+    std::fs::write(&scene, scene_text(n, span, physics)).map_err(Error::io(&scene))?;
     let out = work.join(format!("run_{n}"));
     let exe = std::env::current_exe().map_err(Error::io(Path::new("<current executable>")))?;
     let status = Command::new(&exe)
@@ -97,6 +117,7 @@ pub fn run_cloud(
         steps: count("steps_accepted"),
         rejected: count("steps_rejected"),
         products: count("mobility_products"),
+        gmres_iterations: count("gmres_iterations"),
         far_field: summary["far_field"].as_str().unwrap_or("?").to_string(),
         theta: summary["theta"].as_f64(),
         peak_mib: number("peak_memory_mib"),

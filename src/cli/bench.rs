@@ -3,7 +3,7 @@
 
 use super::with_threads;
 use crate::benchmark::Machine;
-use crate::benchmark::report::{Sets, write};
+use crate::benchmark::report::{Section, Sets, write};
 use clap::Args;
 use sediment::error::Error;
 use std::path::PathBuf;
@@ -22,6 +22,10 @@ pub struct BenchArgs {
     /// Skip the scipy/numpy comparison.
     #[arg(long)]
     no_python: bool,
+    /// Run one section alone (the scipy/numpy/FMM3D comparison needs the
+    /// whole report).
+    #[arg(long, value_enum)]
+    only: Option<Section>,
 }
 
 pub fn run(args: BenchArgs) -> Result<(), Error> {
@@ -34,14 +38,24 @@ pub fn run(args: BenchArgs) -> Result<(), Error> {
     let work = std::env::temp_dir().join(format!("sediment-bench-{}", std::process::id()));
     std::fs::create_dir_all(&work).map_err(Error::io(&work))?;
     let command = format!(
-        "sediment bench --out {}{} --threads {}",
+        "sediment bench --out {}{} --threads {}{}",
         args.out.display(),
         if args.quick { " --quick" } else { "" },
-        args.threads
+        args.threads,
+        args.only
+            .map_or(String::new(), |s| format!(" --only {}", s.name()))
     );
     say!("bench: {} set on {}", sets.name, machine.stamp());
     let (result, _) = with_threads(Some(args.threads), || {
-        write(&sets, &machine, &command, &args.out, &work, !args.no_python)
+        write(
+            &sets,
+            &machine,
+            &command,
+            &args.out,
+            &work,
+            !args.no_python,
+            args.only,
+        )
     })?;
     let _ = std::fs::remove_dir_all(&work);
     result?;

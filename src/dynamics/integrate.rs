@@ -256,14 +256,16 @@ where
 }
 
 /// Runge–Kutta–Gill with step doubling (thesis §3.3.2): one step of `h`
-/// against two of `h/2`; their difference Δ estimates the error, and the
-/// result is extrapolated, `y_{h/2} + Δ/15` (fifth order).
+/// against two of `h/2`; their difference Δ in the first `measured`
+/// components (the positions) estimates the error, and the result is
+/// extrapolated, `y_{h/2} + Δ/15` (fifth order).
 pub fn runge_kutta_gill_doubled<F>(
     f: &mut F,
     y: &[f64],
     k1: &[f64],
     h: f64,
     tolerance: f64,
+    measured: usize,
 ) -> Result<Trial, Error>
 where
     F: FnMut(&[f64]) -> Result<Vec<f64>, Error>,
@@ -272,7 +274,10 @@ where
     let mid = runge_kutta_gill(f, y, k1, h / 2.0)?;
     let k_mid = f(&mid)?;
     let small = runge_kutta_gill(f, &mid, &k_mid, h / 2.0)?;
-    let error = scaled_max(small.iter().zip(&big).map(|(s, b)| s - b), tolerance);
+    let error = scaled_max(
+        small[..measured].iter().zip(&big).map(|(s, b)| s - b),
+        tolerance,
+    );
     let y = small
         .iter()
         .zip(&big)
@@ -363,6 +368,19 @@ pub struct InertialState {
     pub x: Vec<f64>,
     /// Velocities, 3N, then angular velocities with rotation.
     pub v: Vec<f64>,
+    /// The mean acceleration `δ/dt` of `v` over the implicit-drag substep
+    /// that ended here (zeros at the start): where the next solve starts,
+    /// since along a smooth trajectory the change of the velocity over a
+    /// substep is nearly its size times this.
+    pub acceleration: Vec<f64>,
+}
+
+impl InertialState {
+    /// At rest-or-moving `v`, with no acceleration known yet.
+    pub fn new(x: Vec<f64>, v: Vec<f64>) -> Self {
+        let acceleration = vec![0.0; v.len()];
+        Self { x, v, acceleration }
+    }
 }
 
 /// What the inertial equations need besides the state.
@@ -387,12 +405,17 @@ pub struct InertialParams<'a> {
 /// relaxed to their terminal motion. GMRES starts from `δ = 0` and is
 /// right-preconditioned by the inverse of the diagonal of `I + M S/h`; with
 /// dense LU, `I + M S/h` is assembled and factored instead.
+///
+/// GMRES starts from `δ = h · acceleration` and stops once the residual's
+/// 2-norm is below `residual_allowance` (see [`drag_residual_allowance`]) or
+/// the [solver] tolerance relative to the velocities, whichever is looser.
 pub fn implicit_drag(
     system: &System,
     frozen: &FrozenMobility,
     state: &InertialState,
     h: f64,
     params: &InertialParams,
+    residual_allowance: f64,
     work: &mut WorkStats,
 ) -> Result<InertialState, Error> {
     let n = system.len();
@@ -405,7 +428,15 @@ pub fn implicit_drag(
         .collect();
     let delta = match &frozen.dense {
         Some(dense) => solve_dense(dense, &inertia_over_h, &rhs)?,
-        None => solve_gmres(system, frozen, inertia_over_h, &rhs, state, params, work)?,
+        None => {
+            let solve = DragSolve {
+                inertia_over_h,
+                rhs: &rhs,
+                start: state.acceleration.iter().map(|a| a * h).collect(),
+                residual_allowance,
+            };
+            solve_gmres(system, frozen, solve, state, params, work)?
+        }
     };
     let mut v: Vec<f64> = state.v.iter().zip(&delta).map(|(v, d)| v + d).collect();
     system.confine(&mut v[..3 * n], true);
@@ -418,7 +449,94 @@ pub fn implicit_drag(
         .zip(&v[..3 * n])
         .map(|(x, v)| x + h * v)
         .collect();
-    Ok(InertialState { x, v })
+    let acceleration = delta.iter().map(|d| d / h).collect();
+    Ok(InertialState { x, v, acceleration })
+}
+
+/// The diagonal of the mobility, `dim` rows (translation, then rotation):
+/// the radii do not move, so the scene's serve every configuration.
+fn self_mobility(system: &System, dim: usize) -> Vec<f64> {
+    let n = system.len();
+    let radius = &system.scene.particles.radius;
+    (0..dim)
+        .map(|r| {
+            let a = radius[(r % (3 * n)) / 3];
+            if r < 3 * n {
+                crate::kernel::self_translation(a)
+            } else {
+                crate::kernel::self_rotation(a)
+            }
+        })
+        .collect()
+}
+
+/// The right-hand side of the inertial equations for an explicit scheme
+/// (docs/MODEL.md §5; thesis eqs. 27–29), `y = [x, V]`:
+/// `dx/dt = V` (translation) and `S dV/dt = F_ext − M⁻¹ V = M⁻¹ (U − V)`,
+/// `U = M [F_ext; 0]` the overdamped velocities: one resistance solve per
+/// evaluation, by dense LU or by GMRES at the [solver] tolerance
+/// (relative to `‖U − V‖`), preconditioned by the inverse self mobility.
+pub fn inertial_derivative(
+    system: &System,
+    y: &[f64],
+    step: Option<&TreeMobility>,
+    params: &InertialParams,
+    work: &mut WorkStats,
+) -> Result<Vec<f64>, Error> {
+    let positions = 3 * system.len();
+    let (x, v) = y.split_at(positions);
+    let frozen = FrozenMobility::new(system, x, step, params.blocks, params.method, work)?;
+    let rhs: Vec<f64> = frozen
+        .overdamped
+        .iter()
+        .zip(v)
+        .map(|(u, v)| u - v)
+        .collect();
+    let excess = match &frozen.dense {
+        Some(dense) => {
+            let dim = dense.dim();
+            let m = dense.as_faer();
+            let mut a = vec![0.0; dim * dim];
+            for (c, column) in a.chunks_exact_mut(dim).enumerate() {
+                for (r, entry) in column.iter_mut().enumerate() {
+                    *entry = m[(r, c)];
+                }
+            }
+            lu::DenseLu::factor(a, dim)?.solve(&rhs)
+        }
+        None => {
+            let precondition = Diagonal(
+                self_mobility(system, rhs.len())
+                    .iter()
+                    .map(|m| 1.0 / m)
+                    .collect(),
+            );
+            let mut force = vec![0.0; rhs.len()];
+            let info = solver::gmres(
+                &frozen.direct,
+                &precondition,
+                &rhs,
+                &mut force,
+                params.gmres,
+            )?;
+            work.products += info.products as u64;
+            work.gmres_iterations += info.iterations as u64;
+            work.gmres_max_iterations = work.gmres_max_iterations.max(info.iterations as u64);
+            force
+        }
+    };
+    let mut acceleration: Vec<f64> = excess
+        .iter()
+        .zip(params.inertia)
+        .map(|(g, s)| g / s)
+        .collect();
+    system.confine(&mut acceleration[..positions], true);
+    if params.blocks.rotation() {
+        system.confine(&mut acceleration[positions..], false);
+    }
+    let mut derivative = v[..positions].to_vec();
+    derivative.extend(acceleration);
+    Ok(derivative)
 }
 
 /// Solves `(I + M S/h) δ = rhs` by assembling the matrix column by column,
@@ -440,36 +558,81 @@ fn solve_dense(
     Ok(lu::DenseLu::factor(a, dim)?.solve(rhs))
 }
 
+/// The share of a step's position tolerance that its implicit-drag solves
+/// may spend (the rest is the integrator's own truncation error).
+pub const DRAG_SOLVE_SHARE: f64 = 0.1;
+
+/// The 2-norm of the implicit-drag residual below which the solves of one
+/// extrapolated step of size `h` over `columns` columns cannot move the
+/// positions by more than [`DRAG_SOLVE_SHARE`] of the step tolerance (r.m.s.
+/// over the 3N coordinates).
+///
+/// A residual `r` of `(I + M S/dt) δ = U − V` makes the computed `V⁺` the
+/// exact implicit-drag velocity for the overdamped velocity `U + r`: a
+/// velocity forcing that the drag passes on with unit gain at zero
+/// frequency, so the displacement it causes, now and in the steps after,
+/// is at most `dt r`. The `n` substeps of a column add up to `h r`, and the
+/// extrapolation combines the columns with weights whose absolute sum is
+/// the Lebesgue constant Λ ([`lebesgue_constant`]): the step's position
+/// error from its solves is at most `Λ h r`. Asking for an r.m.s. share `s`
+/// of the tolerance `tol` over the `3N` coordinates gives
+/// `‖r‖₂ ≤ s tol √(3N) / (Λ h)`.
+pub fn drag_residual_allowance(tolerance: f64, coordinates: usize, h: f64, columns: usize) -> f64 {
+    DRAG_SOLVE_SHARE * tolerance * (coordinates as f64).sqrt() / (lebesgue_constant(columns) * h)
+}
+
+/// The absolute sum of the weights with which the Aitken–Neville scheme over
+/// the first `columns` counts of [`EXTRAPOLATION_SUBSTEPS`] combines the
+/// columns' first entries (polynomial extrapolation in `h/n_j` to 0):
+/// `Σ_j |Π_{i≠j} n_j / (n_j − n_i)|`; 3, 9 and 28⅓ for 2, 3 and 4 columns.
+pub fn lebesgue_constant(columns: usize) -> f64 {
+    let n = &EXTRAPOLATION_SUBSTEPS[..columns.clamp(1, EXTRAPOLATION_SUBSTEPS.len())];
+    n.iter()
+        .map(|&nj| {
+            n.iter()
+                .filter(|&&ni| ni != nj)
+                .map(|&ni| nj as f64 / (nj as f64 - ni as f64))
+                .product::<f64>()
+                .abs()
+        })
+        .sum()
+}
+
+/// One implicit-drag system to solve, where its solve starts and where it
+/// may stop.
+struct DragSolve<'a> {
+    /// `S/h`, the diagonal.
+    inertia_over_h: Vec<f64>,
+    /// `U − V`.
+    rhs: &'a [f64],
+    /// The starting `δ`.
+    start: Vec<f64>,
+    /// [`drag_residual_allowance`].
+    residual_allowance: f64,
+}
+
 /// Solves `(I + M S/h) δ = rhs` by GMRES from `δ = 0`.
 ///
 /// The residual of the δ-system is that of the system for `V⁺` itself, so
-/// the tolerance is applied as it would be there: relative to the size of
-/// the velocities, `max(‖U‖, ‖V‖)`, not to `‖rhs‖ = ‖U − V‖`, which is
-/// O(St) once the spheres have relaxed and would ask for digits no step
-/// can use.
+/// the [solver] tolerance is applied as it would be there: relative to the
+/// size of the velocities, `max(‖U‖, ‖V‖)`, not to `‖rhs‖ = ‖U − V‖`, which
+/// is O(St) once the spheres have relaxed. GMRES stops at the looser of that
+/// and the step's allowance: digits beyond it no step can use.
 fn solve_gmres(
     system: &System,
     frozen: &FrozenMobility,
-    inertia_over_h: Vec<f64>,
-    rhs: &[f64],
+    solve: DragSolve,
     state: &InertialState,
     params: &InertialParams,
     work: &mut WorkStats,
 ) -> Result<Vec<f64>, Error> {
-    let n = system.len();
-    let dim = rhs.len();
-    // Radii do not move: the scene's serve every configuration.
-    let radius = &system.scene.particles.radius;
-    let self_mobility: Vec<f64> = (0..dim)
-        .map(|r| {
-            let a = radius[(r % (3 * n)) / 3];
-            if r < 3 * n {
-                crate::kernel::self_translation(a)
-            } else {
-                crate::kernel::self_rotation(a)
-            }
-        })
-        .collect();
+    let DragSolve {
+        inertia_over_h,
+        rhs,
+        start: mut delta,
+        residual_allowance,
+    } = solve;
+    let self_mobility = self_mobility(system, rhs.len());
     let precondition = Diagonal(
         inertia_over_h
             .iter()
@@ -482,11 +645,11 @@ fn solve_gmres(
         inertia_over_h,
     };
     let scale = solver::norm(&frozen.overdamped).max(solver::norm(&state.v));
+    let stop = (params.gmres.tolerance * scale).max(residual_allowance);
     let gmres = GmresParams {
-        tolerance: (params.gmres.tolerance * scale / solver::norm(rhs)).min(1.0),
+        tolerance: (stop / solver::norm(rhs)).min(1.0),
         ..*params.gmres
     };
-    let mut delta = vec![0.0; dim];
     let info = solver::gmres(&op, &precondition, rhs, &mut delta, &gmres)?;
     work.products += info.products as u64;
     work.gmres_iterations += info.iterations as u64;
@@ -536,16 +699,34 @@ pub fn implicit_drag_extrapolated(
     let step = step.as_ref();
     let mobility = FrozenMobility::new(system, &state.x, step, params.blocks, params.method, work)?;
     let positions = state.x.len();
+    let allowance = drag_residual_allowance(tolerance, positions, h, columns);
+    let mut latest_acceleration = state.acceleration.clone();
+
     // Row j of the table: the flat [x, v] of T_{j,1}, …, T_{j,j}.
     let mut table: Vec<Vec<Vec<f64>>> = Vec::new();
     let mut errors = Vec::new();
     for (j, &substeps) in EXTRAPOLATION_SUBSTEPS[..columns].iter().enumerate() {
         let dt = h / substeps as f64;
-        let mut s = implicit_drag(system, &mobility, state, dt, params, work)?;
-        for _ in 1..substeps {
-            let m = FrozenMobility::new(system, &s.x, step, params.blocks, params.method, work)?;
-            s = implicit_drag(system, &m, &s, dt, params, work)?;
+        let mut s = state.clone();
+        // Every solve starts from the latest acceleration, the last column's.
+        s.acceleration = latest_acceleration.clone();
+        for substep in 0..substeps {
+            let m = if substep == 0 {
+                None
+            } else {
+                Some(FrozenMobility::new(
+                    system,
+                    &s.x,
+                    step,
+                    params.blocks,
+                    params.method,
+                    work,
+                )?)
+            };
+            let frozen = m.as_ref().unwrap_or(&mobility);
+            s = implicit_drag(system, frozen, &s, dt, params, allowance, work)?;
         }
+        latest_acceleration.clone_from(&s.acceleration);
         let mut row = vec![[s.x, s.v].concat()];
         for k in 0..j {
             let ratio = substeps as f64 / EXTRAPOLATION_SUBSTEPS[j - k - 1] as f64 - 1.0;
@@ -576,6 +757,7 @@ pub fn implicit_drag_extrapolated(
         InertialState {
             x: best[..positions].to_vec(),
             v: best[positions..].to_vec(),
+            acceleration: latest_acceleration,
         },
         errors,
     ))
@@ -690,7 +872,7 @@ mod tests {
     #[test]
     fn step_doubling_with_extrapolation_is_fifth_order() {
         let p = observed_order(|y, h| {
-            runge_kutta_gill_doubled(&mut decay, y, &decay(y).unwrap(), h, 1.0)
+            runge_kutta_gill_doubled(&mut decay, y, &decay(y).unwrap(), h, 1.0, y.len())
                 .unwrap()
                 .y
         });
@@ -722,13 +904,12 @@ mod tests {
             method: Method::Gmres,
             inertia: &[st; 3],
             gmres: &gmres,
-            tolerance: 1.0,
+            // No error control here, but the solves' stop follows the
+            // tolerance: tight enough for the errors measured.
+            tolerance: 1e-12,
         };
         let error = |n: usize| {
-            let mut s = InertialState {
-                x: vec![0.0; 3],
-                v: vec![0.0; 3],
-            };
+            let mut s = InertialState::new(vec![0.0; 3], vec![0.0; 3]);
             let mut work = WorkStats::default();
             for _ in 0..n {
                 s = implicit_drag_extrapolated(
@@ -747,6 +928,15 @@ mod tests {
         };
         let p = (error(4) / error(8)).log2();
         assert!((p - 4.0).abs() < 0.6, "order {p}");
+    }
+
+    #[test]
+    fn lebesgue_constants_of_the_harmonic_extrapolation() {
+        // Weights of polynomial extrapolation to 0 from h, h/2, h/3, h/4:
+        // (−1, 2); (1/2, −4, 9/2); (−1/6, 4, −27/2, 32/3).
+        for (columns, sum) in [(2, 3.0), (3, 9.0), (4, 85.0 / 3.0)] {
+            assert!((lebesgue_constant(columns) - sum).abs() < 1e-12 * sum);
+        }
     }
 
     /// The stated stability limits are where one step of `y' = λ y` stops

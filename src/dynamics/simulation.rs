@@ -10,7 +10,8 @@
 
 use super::integrate::{
     Controller, InertialParams, InertialState, START_COLUMNS, Scheme, bogacki_shampine,
-    choose_columns, dormand_prince, implicit_drag_extrapolated, runge_kutta_gill_doubled,
+    choose_columns, dormand_prince, implicit_drag_extrapolated, inertial_derivative,
+    runge_kutta_gill_doubled,
 };
 use super::model::{Dynamics, Model, rotational_inertia, stokes_numbers};
 use super::rosenbrock::{diagonal_step, ros34pw2};
@@ -368,7 +369,7 @@ impl<'a> Simulation<'a> {
                 if self.model.rotation {
                     self.system.confine(&mut v[3 * n..], false);
                 }
-                State::Inertial(InertialState { x, v })
+                State::Inertial(InertialState::new(x, v))
             }
         };
         Progress {
@@ -491,7 +492,7 @@ impl<'a> Simulation<'a> {
                 };
                 let trial = match scheme {
                     Scheme::RungeKuttaGill => {
-                        runge_kutta_gill_doubled(&mut f, x, &k1, h, tolerance)?
+                        runge_kutta_gill_doubled(&mut f, x, &k1, h, tolerance, x.len())?
                     }
                     Scheme::BogackiShampine => bogacki_shampine(&mut f, x, &k1, h, tolerance)?,
                     Scheme::RosenbrockW => {
@@ -531,6 +532,9 @@ impl<'a> Simulation<'a> {
                     gmres: &self.options.solver.gmres,
                     tolerance,
                 };
+                if self.scheme == Scheme::RungeKuttaGill {
+                    return self.runge_kutta_gill_inertial(s, h, &params, tree_anchor, work);
+                }
                 let (next, errors) = implicit_drag_extrapolated(
                     &self.system,
                     s,
@@ -557,6 +561,44 @@ impl<'a> Simulation<'a> {
                 ))
             }
         }
+    }
+
+    /// One Runge–Kutta–Gill step with step doubling of the inertial model
+    /// (the thesis's scheme for it, §3.3), explicit in the drag: one
+    /// resistance solve per stage ([`inertial_derivative`]), the error
+    /// measured on the positions.
+    fn runge_kutta_gill_inertial(
+        &self,
+        s: &InertialState,
+        h: f64,
+        params: &InertialParams,
+        tree_anchor: &mut Option<Vec<f64>>,
+        work: &mut WorkStats,
+    ) -> Result<(Accepted, f64), Error> {
+        let (step, rebuilt) = match self.system.step_tree(&s.x, self.blocks, tree_anchor) {
+            Some((tree, rebuilt)) => (Some(tree), rebuilt),
+            None => (None, false),
+        };
+        work.trees_rebuilt += u64::from(rebuilt);
+        let mut f = |y: &[f64]| inertial_derivative(&self.system, y, step.as_ref(), params, work);
+        let y = [s.x.as_slice(), &s.v].concat();
+        let k1 = f(&y)?;
+        let trial = runge_kutta_gill_doubled(&mut f, &y, &k1, h, params.tolerance, s.x.len())?;
+        let (x, v) = trial.y.split_at(s.x.len());
+        let error = if trial.error.is_finite() {
+            trial.error
+        } else {
+            f64::INFINITY
+        };
+        Ok((
+            Accepted {
+                state: State::Inertial(InertialState::new(x.to_vec(), v.to_vec())),
+                derivative: None,
+                errors: None,
+                scheme: Scheme::RungeKuttaGill,
+            },
+            error,
+        ))
     }
 
     /// Stops a run whose new state is non-finite or whose spheres have run
@@ -715,6 +757,13 @@ fn choose_scheme(
         (Integrator::ImplicitDrag, Dynamics::Inertial) => {
             (Scheme::ImplicitDrag, "asked for".to_owned())
         }
+        (Integrator::RungeKuttaGill, Dynamics::Inertial) => (
+            Scheme::RungeKuttaGill,
+            "asked for (the thesis's scheme for its inertial model: explicit in the drag, \
+             a resistance solve per stage, so its steps stay below about 2.8 times the \
+             shortest drag relaxation time, of order St)"
+                .to_owned(),
+        ),
         (integrator, dynamics) => {
             return Err(Error::IntegratorMismatch {
                 scene: scene.path.clone(),

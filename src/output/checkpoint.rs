@@ -13,7 +13,7 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 
 /// Bumped when the layout changes; an older checkpoint is refused.
-const VERSION: u32 = 3;
+const VERSION: u32 = 4;
 
 /// The state of a run after one frame, with the lengths of its frame files
 /// then.
