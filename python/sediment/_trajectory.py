@@ -56,8 +56,11 @@ def load_diagnostics(out):
     arrays keyed by the file's columns: ``t``, the centroid ``cx, cy, cz``
     of the cloud's spheres, its velocity ``vx, vy, vz``, the radius of
     gyration ``rg``, ``cloud_radius``, ``aspect_ratio``, ``members``,
-    ``left`` (spheres farther than 2 R_c) and ``fallen`` (distance fallen in
-    initial cloud radii); docs/MODEL.md §1 defines them. Only whole rows are
+    ``left`` (spheres farther than 2 R_c), ``fallen`` (distance fallen in
+    initial cloud radii), ``core`` (the cloud's share within R_c/2 of its
+    centroid over a ball's: 0 for a torus) and ``clusters`` (the groups of a
+    tenth of the spheres or more it has broken into); docs/MODEL.md §1
+    defines them. Only whole rows are
     returned.
     """
     path = os.fspath(out)

@@ -18,7 +18,7 @@ pub struct PlotArgs {
 }
 
 /// The columns the plot reads, by name.
-const COLUMNS: [&str; 9] = [
+const COLUMNS: [&str; 11] = [
     "vx",
     "vy",
     "vz",
@@ -28,6 +28,8 @@ const COLUMNS: [&str; 9] = [
     "members",
     "left",
     "fallen",
+    "core",
+    "clusters",
 ];
 
 pub fn run(args: PlotArgs) -> Result<(), Error> {
@@ -90,8 +92,15 @@ pub fn plot_run(dir: &Path) -> Result<[PathBuf; 2], Error> {
         ),
         panel(
             "shape",
-            "aspect ratio (horizontal / vertical)",
-            vec![Series::new("aspect ratio", against(column("aspect_ratio")))],
+            "(dimensionless)",
+            vec![
+                Series::new(
+                    "aspect ratio (horizontal / vertical)",
+                    against(column("aspect_ratio")),
+                ),
+                Series::new("core (ball 1, torus 0)", against(column("core"))),
+                Series::new("clusters", against(column("clusters"))),
+            ],
         ),
         panel(
             &format!("spheres that left the cloud (of {total:.0})"),

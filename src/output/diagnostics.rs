@@ -2,18 +2,20 @@
 //! (docs/SCENES.md): the centroid of the cloud's spheres, its velocity, the
 //! radius of gyration about it (the contract's first eight columns), then
 //! the cloud radius, the aspect ratio, the spheres in the cloud and those
-//! that have left it (docs/MODEL.md §1), and the distance fallen in initial
-//! cloud radii R₀.
+//! that have left it (docs/MODEL.md §1), the distance fallen in initial
+//! cloud radii R₀, the share of the cloud in its core (a torus has none) and
+//! the clusters it has broken into.
 
 use super::frames::AppendFile;
 use crate::dynamics::simulation::Frame;
 use crate::error::Error;
 use crate::validation::cloud::CloudShape;
+use crate::validation::clusters::{clusters, linking_length};
 use std::io::Write;
 
 /// Header of `DIR/diagnostics.csv`; the first eight columns are fixed.
 pub const DIAGNOSTICS_HEADER: &str =
-    "t,cx,cy,cz,vx,vy,vz,rg,cloud_radius,aspect_ratio,members,left,fallen";
+    "t,cx,cy,cz,vx,vy,vz,rg,cloud_radius,aspect_ratio,members,left,fallen,core,clusters";
 
 /// The reference a run's rows are measured from: the cloud at t = 0.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -22,6 +24,8 @@ pub struct Origin {
     pub height: f64,
     /// The cloud radius R₀ at t = 0.
     pub cloud_radius: f64,
+    /// The clusters' linking length, twice the mean spacing at t = 0.
+    pub linking: f64,
 }
 
 impl Origin {
@@ -31,6 +35,7 @@ impl Origin {
         Self {
             height: shape.centroid[2],
             cloud_radius: shape.cloud_radius,
+            linking: linking_length(shape.members, shape.cloud_radius),
         }
     }
 
@@ -54,7 +59,7 @@ pub fn write_diagnostics_row(
     file.append(|out| {
         writeln!(
             out,
-            "{:?},{:?},{:?},{:?},{:?},{:?},{:?},{:?},{:?},{:?},{},{},{:?}",
+            "{:?},{:?},{:?},{:?},{:?},{:?},{:?},{:?},{:?},{:?},{},{},{:?},{:?},{}",
             frame.t,
             s.centroid[0],
             s.centroid[1],
@@ -68,6 +73,8 @@ pub fn write_diagnostics_row(
             s.members,
             s.left,
             origin.fallen(s.centroid[2]),
+            s.core,
+            clusters(frame.x, origin.linking),
         )
     })
 }

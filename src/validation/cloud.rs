@@ -77,6 +77,10 @@ pub struct CloudShape {
     pub members: usize,
     /// Spheres that have left it.
     pub left: usize,
+    /// The share of the cloud's spheres within R_c/2 of its centroid, over
+    /// that of a uniform ball (1/8): about 1 for a ball, 0 for a torus whose
+    /// hole is wider than R_c/2.
+    pub core: f64,
 }
 
 impl CloudShape {
@@ -127,14 +131,21 @@ impl CloudShape {
         second.iter_mut().for_each(|s| *s /= count);
         let gyration_radius = (second[0] + second[1] + second[2]).sqrt();
         let aspect_ratio = ((second[0] + second[1]) / (2.0 * second[2])).sqrt();
+        let cloud_radius = (5.0f64 / 3.0).sqrt() * gyration_radius;
+        let core_reach2 = (0.5 * cloud_radius).powi(2);
+        let in_core = (0..member.len())
+            .filter(|&k| member[k])
+            .filter(|&k| (0..3).map(|d| (x[3 * k + d] - c[d]).powi(2)).sum::<f64>() < core_reach2)
+            .count();
         Self {
             centroid: c,
             velocity: u,
             gyration_radius,
-            cloud_radius: (5.0f64 / 3.0).sqrt() * gyration_radius,
+            cloud_radius,
             aspect_ratio,
             members,
             left: member.len() - members,
+            core: 8.0 * in_core as f64 / count,
         }
     }
 }
@@ -187,8 +198,27 @@ mod tests {
         );
         assert!(shape.velocity.iter().all(|u| (u + 1.0).abs() < 1e-14));
         assert!((shape.aspect_ratio - 1.0).abs() < 1e-12);
+        // A lattice ball's core holds about its volume share (1/8 of the
+        // points, to the lattice's graininess at radius 2.6 spacings).
+        assert!((shape.core - 1.0).abs() < 0.3, "core {}", shape.core);
         let alone = CloudShape::of(&x[..3 * ball], &v[..3 * ball]);
         assert!((alone.gyration_radius - shape.gyration_radius).abs() < 1e-12);
         assert_eq!(alone.left, 0);
+    }
+
+    /// A ring of 200 spheres (a torus of no thickness) has nothing in its
+    /// core: its R_c = √(5/3) × its radius, so its hole of that radius is
+    /// wider than R_c/2.
+    #[test]
+    fn a_ring_has_an_empty_core() {
+        let x: Vec<f64> = (0..200)
+            .flat_map(|k| {
+                let phi = f64::from(k) * std::f64::consts::TAU / 200.0;
+                [20.0 * phi.cos(), 20.0 * phi.sin(), 0.0]
+            })
+            .collect();
+        let shape = CloudShape::of(&x, &vec![0.0; x.len()]);
+        assert_eq!(shape.core, 0.0);
+        assert!(shape.aspect_ratio > 1e6);
     }
 }

@@ -1,6 +1,7 @@
 //! `sediment validate --out DIR`: the thesis's two-sphere and rotating-group
 //! results regenerated (docs/VALIDATION.md): CSV tables and SVG plots.
 
+mod long_runs;
 mod plots;
 
 use super::with_threads;
@@ -29,6 +30,25 @@ pub struct ValidateArgs {
     /// Worker threads (default: all cores).
     #[arg(long)]
     threads: Option<usize>,
+    /// Instead: the long-run ensembles (hours; docs/VALIDATION.md, "Long
+    /// runs"), resumable, under DIR/runs.
+    #[arg(long)]
+    long_runs: bool,
+    /// Long runs: numbers of spheres.
+    #[arg(long, value_delimiter = ',', default_values_t = [500, 1000, 2000, 4000])]
+    sizes: Vec<usize>,
+    /// Long runs: volume fractions.
+    #[arg(long, value_delimiter = ',', default_values_t = [0.01, 0.05])]
+    fractions: Vec<f64>,
+    /// Long runs: seeds per case.
+    #[arg(long, default_value_t = 5)]
+    seeds: u64,
+    /// Long runs: the fall to follow, in initial cloud radii R₀.
+    #[arg(long, default_value_t = 100.0)]
+    radii: f64,
+    /// Long runs: step tolerance (largest position error per step, a_ref).
+    #[arg(long, default_value_t = 1e-2)]
+    step_tolerance: f64,
 }
 
 /// Centre distances of the pair tables (thesis figs. 6–8, 10–11: l = 2 … 16).
@@ -79,6 +99,16 @@ const PROFILE_BINS: f64 = 12.0;
 pub fn run(args: ValidateArgs) -> Result<(), Error> {
     std::fs::create_dir_all(&args.out).map_err(Error::io(&args.out))?;
     register_fonts();
+    if args.long_runs {
+        let ensembles = long_runs::Ensembles {
+            sizes: args.sizes,
+            fractions: args.fractions,
+            seeds: args.seeds,
+            radii: args.radii,
+            tolerance: args.step_tolerance,
+        };
+        return long_runs::long_runs(&ensembles, &args.out, args.threads);
+    }
     let (result, _) = with_threads(args.threads, || validate(&args.out))?;
     result
 }
