@@ -46,8 +46,9 @@ pub struct ValidateArgs {
     /// Long runs: the fall to follow, in initial cloud radii R₀.
     #[arg(long, default_value_t = 100.0)]
     radii: f64,
-    /// Long runs: step tolerance (largest position error per step, a_ref).
-    #[arg(long, default_value_t = 1e-2)]
+    /// Long runs: step tolerance (largest position error per step, a_ref;
+    /// at 1e-2 dilute clouds' contacts overlap by up to 0.2 a).
+    #[arg(long, default_value_t = 1e-3)]
     step_tolerance: f64,
 }
 
