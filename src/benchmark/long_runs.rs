@@ -23,6 +23,8 @@ pub struct Setting {
 /// One cloud run and what it cost per R₀ fallen.
 #[derive(Clone, Debug)]
 pub struct LongRun {
+    /// The integrator and tolerance asked for.
+    pub setting: Setting,
     pub run: RunPoint,
     /// One exact direct product of the same cloud, seconds.
     pub direct_product: f64,
@@ -95,6 +97,7 @@ pub fn long_runs(
             ];
             let run = run_cloud(n, span, MAGMA, threads, work, &flags)?;
             Ok(LongRun {
+                setting: *s,
                 run,
                 direct_product,
             })

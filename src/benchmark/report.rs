@@ -1121,7 +1121,7 @@ fn long_runs_section(
             rows.push(vec![
                 n.to_string(),
                 run.far_field.clone(),
-                run.integrator.clone(),
+                p.setting.integrator.to_owned(),
                 format!("{:.0e}", run.tolerance),
                 format!("{:.2}", run.fallen),
                 format!("{} ({})", run.steps, run.rejected),

@@ -25,6 +25,8 @@ pub struct Ensembles {
     pub seeds: u64,
     pub radii: f64,
     pub tolerance: f64,
+    /// Run nothing: tabulate the runs that have finished.
+    pub tabulate_only: bool,
 }
 
 /// One finished run, read back from its diagnostics.
@@ -241,7 +243,8 @@ fn cell(value: Option<f64>) -> String {
     value.map_or(String::new(), |v| format!("{v:.2}"))
 }
 
-/// Runs every case of `e` under `out`/runs and writes long_runs.csv (a row
+/// Runs every case of `e` under `out`/runs (or, with `tabulate_only`, takes
+/// those that have finished) and writes long_runs.csv (a row
 /// per run), long_runs_ensembles.csv (a row per case, means ± standard
 /// errors over the seeds) and the plot long_runs_left.svg.
 pub fn long_runs(e: &Ensembles, out: &Path, threads: Option<usize>) -> Result<(), Error> {
@@ -252,7 +255,14 @@ pub fn long_runs(e: &Ensembles, out: &Path, threads: Option<usize>) -> Result<()
                 let dir: PathBuf = out
                     .join("runs")
                     .join(format!("n{n}_phi{fraction}_seed{seed}"));
-                runs.push(one_run(e, (n, fraction, seed), &dir, threads)?);
+                let case = (n, fraction, seed);
+                if !e.tabulate_only {
+                    runs.push(one_run(e, case, &dir, threads)?);
+                } else if let Ok(done) = read_run(&dir.join("run"), case)
+                    && done.fallen() >= e.radii
+                {
+                    runs.push(done);
+                }
             }
         }
     }
@@ -291,6 +301,9 @@ pub fn long_runs(e: &Ensembles, out: &Path, threads: Option<usize>) -> Result<()
                 .iter()
                 .filter(|r| r.n == n && r.fraction == fraction)
                 .collect();
+            if case.is_empty() {
+                continue;
+            }
             let collect = |f: &dyn Fn(&LongRun) -> Option<f64>| -> Vec<f64> {
                 case.iter().filter_map(|r| f(r)).collect()
             };
@@ -340,6 +353,9 @@ fn plot_left(runs: &[LongRun], e: &Ensembles, stem: &Path) -> Result<(), Error> 
                 .iter()
                 .filter(|r| r.n == n && r.fraction == fraction)
                 .collect();
+            if case.is_empty() {
+                continue;
+            }
             let points: Vec<(f64, f64)> = (0..=e.radii as usize)
                 .filter_map(|at| {
                     let left: Vec<f64> = case.iter().filter_map(|r| r.left_at(at as f64)).collect();

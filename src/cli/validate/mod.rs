@@ -50,6 +50,9 @@ pub struct ValidateArgs {
     /// at 1e-2 dilute clouds' contacts overlap by up to 0.2 a).
     #[arg(long, default_value_t = 1e-3)]
     step_tolerance: f64,
+    /// Long runs: run nothing, tabulate the runs finished so far.
+    #[arg(long)]
+    tabulate: bool,
 }
 
 /// Centre distances of the pair tables (thesis figs. 6–8, 10–11: l = 2 … 16).
@@ -107,6 +110,7 @@ pub fn run(args: ValidateArgs) -> Result<(), Error> {
             seeds: args.seeds,
             radii: args.radii,
             tolerance: args.step_tolerance,
+            tabulate_only: args.tabulate,
         };
         return long_runs::long_runs(&ensembles, &args.out, args.threads);
     }
