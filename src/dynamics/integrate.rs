@@ -402,9 +402,9 @@ pub struct InertialParams<'a> {
 /// Written for the change `δ = V⁺ − V`, the system is
 /// `(I + M S/h) δ = U − V` with `U = M F_ext` the overdamped velocity, whose
 /// right-hand side costs no product and is small once the spheres have
-/// relaxed to their terminal motion. GMRES starts from `δ = 0` and is
-/// right-preconditioned by the inverse of the diagonal of `I + M S/h`; with
-/// dense LU, `I + M S/h` is assembled and factored instead.
+/// relaxed to their terminal motion. GMRES is right-preconditioned by the
+/// inverse of the diagonal of `I + M S/h`; with dense LU, `I + M S/h` is
+/// assembled and factored instead.
 ///
 /// GMRES starts from `δ = h · acceleration` and stops once the residual's
 /// 2-norm is below `residual_allowance` (see [`drag_residual_allowance`]) or
@@ -611,7 +611,7 @@ struct DragSolve<'a> {
     residual_allowance: f64,
 }
 
-/// Solves `(I + M S/h) δ = rhs` by GMRES from `δ = 0`.
+/// Solves `(I + M S/h) δ = rhs` by GMRES from `solve.start`.
 ///
 /// The residual of the δ-system is that of the system for `V⁺` itself, so
 /// the [solver] tolerance is applied as it would be there: relative to the
