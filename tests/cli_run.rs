@@ -709,3 +709,71 @@ fn diagnostics_follow_the_cloud_and_plot() {
         "{stderr}"
     );
 }
+
+/// `sediment validate --long-runs`: every run followed until its cloud has
+/// fallen the distance asked, one row per run; run again, the finished runs
+/// are kept (not run anew), and `--tabulate` writes the same tables from
+/// them without running anything.
+#[test]
+fn long_run_ensembles_stop_at_the_fall_asked_and_keep_their_runs() {
+    let out = temp("long_runs");
+    let dir = out.to_str().unwrap();
+    let args = [
+        "validate",
+        "--long-runs",
+        "--out",
+        dir,
+        "--sizes",
+        "30",
+        "--fractions",
+        "0.05",
+        "--seeds",
+        "2",
+        "--radii",
+        "3",
+        "--threads",
+        "2",
+    ];
+    let first = sediment(&args);
+    assert!(
+        first.status.success(),
+        "{}",
+        String::from_utf8_lossy(&first.stderr)
+    );
+    let table = read(&out.join("long_runs.csv"));
+    let rows: Vec<&str> = table.lines().skip(1).collect();
+    assert_eq!(rows.len(), 2, "{table}");
+    for row in &rows {
+        let fallen: f64 = row.split(',').nth(3).unwrap().parse().unwrap();
+        // Stopped at the first frame past 3 R₀ (a frame per R₀ or so).
+        assert!((3.0..5.0).contains(&fallen), "{row}");
+    }
+    let trajectory = out.join("runs/n30_phi0.05_seed1/run/trajectory.csv");
+    let written = std::fs::metadata(&trajectory).unwrap().modified().unwrap();
+    let again = sediment(&args);
+    assert!(again.status.success());
+    assert_eq!(
+        std::fs::metadata(&trajectory).unwrap().modified().unwrap(),
+        written,
+        "a finished run was run again"
+    );
+    let mut tabulate = args.to_vec();
+    tabulate.push("--tabulate");
+    assert!(sediment(&tabulate).status.success());
+    assert_eq!(read(&out.join("long_runs.csv")), table);
+    assert!(out.join("long_runs_left.svg").exists());
+    // A longer fall continues the runs from where they stopped.
+    let mut longer = args.to_vec();
+    longer[11] = "6";
+    let further = sediment(&longer);
+    assert!(
+        further.status.success(),
+        "{}",
+        String::from_utf8_lossy(&further.stderr)
+    );
+    let table = read(&out.join("long_runs.csv"));
+    for row in table.lines().skip(1) {
+        let fallen: f64 = row.split(',').nth(3).unwrap().parse().unwrap();
+        assert!((6.0..8.0).contains(&fallen), "{row}");
+    }
+}

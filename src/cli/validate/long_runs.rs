@@ -100,9 +100,15 @@ impl LongRun {
     }
 }
 
+/// Falls up to this many R₀ share one scene (its end time), so that a run
+/// stopped at a shorter fall continues to a longer one.
+const SCENE_RADII: f64 = 250.0;
+
 /// The scene of one run: unit spheres at the thesis's magma settings in a
 /// ball of radius (N/φ)^⅓ + 1, gaps ≥ 0.1, one frame per R₀ of the speed at
-/// the start, and an end well past `radii` R₀ (the run stops at `radii`).
+/// the start, and an end well past `radii` R₀ (4 × the time to fall
+/// max(`radii`, [`SCENE_RADII`]) at the starting speed; the run stops at
+/// `radii`).
 fn scene_text(n: usize, fraction: f64, seed: u64, radii: f64, tolerance: f64) -> String {
     let ball = (n as f64 / fraction).cbrt() + 1.0;
     let speed = start_theory(n, 1.0, ball, 2.1).speed;
@@ -113,7 +119,7 @@ fn scene_text(n: usize, fraction: f64, seed: u64, radii: f64, tolerance: f64) ->
          [physics]\ninertia = \"overdamped\"\n\
          [run]\nt_end = {:?}\noutput_interval = {per_radius:?}\ntolerance = {tolerance:e}\n\
          [[cloud]]\ncount = {n}\ncloud_radius = {ball:?}\nmin_gap = 0.1\nseed = {seed}\n",
-        4.0 * radii * per_radius
+        4.0 * radii.max(SCENE_RADII) * per_radius
     )
 }
 
