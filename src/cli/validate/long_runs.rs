@@ -303,10 +303,7 @@ pub fn long_runs(e: &Ensembles, out: &Path, threads: Option<usize>) -> Result<()
     for &fraction in &e.fractions {
         let mut points = Vec::new();
         for &n in &e.sizes {
-            let case: Vec<&LongRun> = runs
-                .iter()
-                .filter(|r| r.n == n && r.fraction == fraction)
-                .collect();
+            let case = runs_of(&runs, n, fraction);
             if case.is_empty() {
                 continue;
             }
@@ -348,6 +345,13 @@ pub fn long_runs(e: &Ensembles, out: &Path, threads: Option<usize>) -> Result<()
     plot_left(&runs, e, &out.join("long_runs_left"))
 }
 
+/// The runs of `n` spheres at volume fraction `fraction`.
+fn runs_of(runs: &[LongRun], n: usize, fraction: f64) -> Vec<&LongRun> {
+    runs.iter()
+        .filter(|r| r.n == n && r.fraction == fraction)
+        .collect()
+}
+
 /// Spheres lost (as a share of N) against the fall, the mean over each
 /// case's seeds at every whole R₀.
 fn plot_left(runs: &[LongRun], e: &Ensembles, stem: &Path) -> Result<(), Error> {
@@ -355,10 +359,7 @@ fn plot_left(runs: &[LongRun], e: &Ensembles, stem: &Path) -> Result<(), Error> 
     let mut series = Vec::new();
     for &fraction in &e.fractions {
         for &n in &e.sizes {
-            let case: Vec<&LongRun> = runs
-                .iter()
-                .filter(|r| r.n == n && r.fraction == fraction)
-                .collect();
+            let case = runs_of(runs, n, fraction);
             if case.is_empty() {
                 continue;
             }
