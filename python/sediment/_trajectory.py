@@ -12,6 +12,24 @@ HEADER = "t,id,x,y,z,vx,vy,vz,wx,wy,wz"
 DIAGNOSTICS_HEADER = "t,cx,cy,cz,vx,vy,vz,rg"
 
 
+def _whole_rows(out, name, expected, what):
+    """The path, the header and the whole (newline-ended) rows of the CSV
+    ``name`` in the run directory ``out`` (or of the file ``out`` itself),
+    whose header must begin ``expected``; a ``ValueError`` naming the
+    argument otherwise."""
+    path = os.fspath(out)
+    if os.path.isdir(path):
+        path = os.path.join(path, name)
+    with open(path, encoding="utf-8") as f:
+        header = f.readline().strip()
+        if not header.startswith(expected):
+            raise ValueError(
+                f"out: {path} is not {what} (header {header!r}, "
+                f"expected it to begin {expected!r})"
+            )
+        return path, header, [line for line in f if line.endswith("\n")]
+
+
 def load_trajectory(out):
     """The frames of the run in directory ``out`` (or of the trajectory CSV
     ``out`` itself) as a dict of numpy arrays:
@@ -23,17 +41,7 @@ def load_trajectory(out):
     Only whole frames are returned, so a run that is still writing (or was
     stopped mid-frame) can be read at any time.
     """
-    path = os.fspath(out)
-    if os.path.isdir(path):
-        path = os.path.join(path, "trajectory.csv")
-    with open(path, encoding="utf-8") as f:
-        header = f.readline().strip()
-        if not header.startswith(HEADER):
-            raise ValueError(
-                f"out: {path} is not a sediment trajectory (header {header!r}, "
-                f"expected {HEADER!r})"
-            )
-        rows = [line for line in f if line.endswith("\n")]
+    path, _, rows = _whole_rows(out, "trajectory.csv", HEADER, "a sediment trajectory")
     table = np.loadtxt(rows, delimiter=",", ndmin=2, usecols=range(11)) if rows else np.empty((0, 11))
     ids = table[:, 1].astype(np.int64)
     n = int(ids.max()) + 1 if len(ids) else 0
@@ -60,20 +68,11 @@ def load_diagnostics(out):
     initial cloud radii), ``core`` (the cloud's share within R_c/2 of its
     centroid over a ball's: 0 for a torus) and ``clusters`` (the groups of a
     tenth of the spheres or more it has broken into); docs/MODEL.md §1
-    defines them. Only whole rows are
-    returned.
+    defines them. Only whole rows are returned.
     """
-    path = os.fspath(out)
-    if os.path.isdir(path):
-        path = os.path.join(path, "diagnostics.csv")
-    with open(path, encoding="utf-8") as f:
-        header = f.readline().strip()
-        if not header.startswith(DIAGNOSTICS_HEADER):
-            raise ValueError(
-                f"out: {path} is not a sediment diagnostics file (header {header!r}, "
-                f"expected it to begin {DIAGNOSTICS_HEADER!r})"
-            )
-        rows = [line for line in f if line.endswith("\n")]
+    _, header, rows = _whole_rows(
+        out, "diagnostics.csv", DIAGNOSTICS_HEADER, "a sediment diagnostics file"
+    )
     names = header.split(",")
     table = np.loadtxt(rows, delimiter=",", ndmin=2) if rows else np.empty((0, len(names)))
     return {name: table[:, k].copy() for k, name in enumerate(names)}

@@ -427,7 +427,7 @@ pub fn implicit_drag(
         .map(|(u, v)| u - v)
         .collect();
     let delta = match &frozen.dense {
-        Some(dense) => solve_dense(dense, &inertia_over_h, &rhs)?,
+        Some(dense) => solve_dense(dense, 1.0, &inertia_over_h, &rhs)?,
         None => {
             let solve = DragSolve {
                 inertia_over_h,
@@ -493,17 +493,7 @@ pub fn inertial_derivative(
         .map(|(u, v)| u - v)
         .collect();
     let excess = match &frozen.dense {
-        Some(dense) => {
-            let dim = dense.dim();
-            let m = dense.as_faer();
-            let mut a = vec![0.0; dim * dim];
-            for (c, column) in a.chunks_exact_mut(dim).enumerate() {
-                for (r, entry) in column.iter_mut().enumerate() {
-                    *entry = m[(r, c)];
-                }
-            }
-            lu::DenseLu::factor(a, dim)?.solve(&rhs)
-        }
+        Some(dense) => solve_dense(dense, 0.0, &vec![1.0; rhs.len()], &rhs)?,
         None => {
             let precondition = Diagonal(
                 self_mobility(system, rhs.len())
@@ -539,21 +529,24 @@ pub fn inertial_derivative(
     Ok(derivative)
 }
 
-/// Solves `(I + M S/h) δ = rhs` by assembling the matrix column by column,
-/// `A_rc = δ_rc + M_rc s_c`, and factoring it (the dense reference).
+/// Solves `(c I + M D) u = rhs`, `D = diag(scale)`, by assembling the
+/// matrix column by column, `A_rc = c δ_rc + M_rc d_c`, and factoring it
+/// (the dense reference): `(I + M S/h) δ = U − V` for an implicit-drag
+/// step, `M g = U − V` (c = 0, D = I) for the explicit inertial equations.
 fn solve_dense(
     dense: &DenseMobility,
-    inertia_over_h: &[f64],
+    identity: f64,
+    scale: &[f64],
     rhs: &[f64],
 ) -> Result<Vec<f64>, Error> {
     let dim = dense.dim();
     let m = dense.as_faer();
     let mut a = vec![0.0; dim * dim];
-    for (c, (column, s)) in a.chunks_exact_mut(dim).zip(inertia_over_h).enumerate() {
+    for (c, (column, d)) in a.chunks_exact_mut(dim).zip(scale).enumerate() {
         for (r, entry) in column.iter_mut().enumerate() {
-            *entry = m[(r, c)] * s;
+            *entry = m[(r, c)] * d;
         }
-        column[c] += 1.0;
+        column[c] += identity;
     }
     Ok(lu::DenseLu::factor(a, dim)?.solve(rhs))
 }

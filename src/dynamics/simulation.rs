@@ -515,14 +515,7 @@ impl<'a> Simulation<'a> {
                 if error > 1.0 || !error.is_finite() {
                     *derivative = Some(k1);
                 }
-                Ok((
-                    accepted,
-                    if error.is_finite() {
-                        error
-                    } else {
-                        f64::INFINITY
-                    },
-                ))
+                Ok((accepted, finite_or_infinite(error)))
             }
             State::Inertial(s) => {
                 let params = InertialParams {
@@ -544,12 +537,7 @@ impl<'a> Simulation<'a> {
                     tree_anchor,
                     work,
                 )?;
-                let error = errors.last().copied().unwrap_or(f64::INFINITY);
-                let error = if error.is_finite() {
-                    error
-                } else {
-                    f64::INFINITY
-                };
+                let error = finite_or_infinite(errors.last().copied().unwrap_or(f64::INFINITY));
                 Ok((
                     Accepted {
                         state: State::Inertial(next),
@@ -585,11 +573,7 @@ impl<'a> Simulation<'a> {
         let k1 = f(&y)?;
         let trial = runge_kutta_gill_doubled(&mut f, &y, &k1, h, params.tolerance, s.x.len())?;
         let (x, v) = trial.y.split_at(s.x.len());
-        let error = if trial.error.is_finite() {
-            trial.error
-        } else {
-            f64::INFINITY
-        };
+        let error = finite_or_infinite(trial.error);
         Ok((
             Accepted {
                 state: State::Inertial(InertialState::new(x.to_vec(), v.to_vec())),
@@ -700,6 +684,16 @@ impl<'a> Simulation<'a> {
 /// Dormand–Prince while no spheres touch; while any do, Bogacki–Shampine,
 /// or the Rosenbrock–W method when the contacts last through the step and
 /// `h` times their rate exceeds Bogacki–Shampine's stability limit.
+/// A scaled error estimate, NaN (a step gone non-finite) read as infinite,
+/// so that the step is rejected and shrunk.
+fn finite_or_infinite(error: f64) -> f64 {
+    if error.is_finite() {
+        error
+    } else {
+        f64::INFINITY
+    }
+}
+
 fn scheme_for(contacts: StepContacts, h: f64) -> Scheme {
     let explicit = Scheme::BogackiShampine;
     match contacts {
