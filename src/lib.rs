@@ -13,6 +13,7 @@
 
 #![warn(missing_docs)]
 
+pub mod domain;
 pub mod dynamics;
 pub mod error;
 pub mod forces;

@@ -1,8 +1,11 @@
-//! Sphere centres and radii as contiguous arrays (structure of arrays).
+//! Sphere centres and radii as contiguous arrays (structure of arrays), and
+//! the fluid they are in.
 
+use crate::domain::{Domain, wall_height_and_damping};
 use nalgebra::Vector3;
 
-/// Centres and radii of N spheres, in scene units (docs/MODEL.md §2).
+/// Centres and radii of N spheres, in scene units (docs/MODEL.md §2), and
+/// the domain of the fluid around them (unbounded or above a floor).
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Particles {
     /// Centres' x coordinates.
@@ -13,6 +16,8 @@ pub struct Particles {
     pub z: Vec<f64>,
     /// Radii, each > 0.
     pub radius: Vec<f64>,
+    /// Unbounded fluid, or a floor below every sphere.
+    pub domain: Domain,
 }
 
 impl Particles {
@@ -23,6 +28,36 @@ impl Particles {
             p.push(c, a);
         }
         p
+    }
+
+    /// The same spheres in `domain`.
+    pub fn in_domain(mut self, domain: Domain) -> Self {
+        self.domain = domain;
+        self
+    }
+
+    /// The spheres `members`, in that order, in the same domain.
+    pub fn subset(&self, members: &[usize]) -> Self {
+        Self::from_spheres(
+            members
+                .iter()
+                .map(|&k| ([self.x[k], self.y[k], self.z[k]], self.radius[k])),
+        )
+        .in_domain(self.domain)
+    }
+
+    /// With a floor, every sphere's height for its wall terms and the
+    /// damping of its rows and columns ([`wall_height_and_damping`]);
+    /// `None` in unbounded fluid.
+    pub fn wall_heights(&self) -> Option<(Vec<f64>, Vec<f64>)> {
+        let floor = self.domain.floor()?;
+        Some(
+            self.z
+                .iter()
+                .zip(&self.radius)
+                .map(|(z, &a)| wall_height_and_damping(z - floor, a))
+                .unzip(),
+        )
     }
 
     /// Adds a sphere.

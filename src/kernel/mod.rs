@@ -7,6 +7,7 @@
 
 pub mod apply;
 pub mod rpy;
+pub mod wall;
 
 pub use apply::{add_pair_velocity, field_velocity};
 pub use rpy::{PairCoefficients, far, pair, self_rotation, self_translation};

@@ -1,0 +1,414 @@
+//! The floor's correction to the RPY blocks: the Rotne–Prager–Blake
+//! mobility of Swan & Brady (2007, Phys. Fluids 19, 113306), with each
+//! sphere's Faxén operator on its own radius (docs/MODEL.md §11).
+//!
+//! Blake's (1971) image system of a point force at height `h_j` above a
+//! no-slip plane, `G^im(x, y)`, projected onto target `i` and source `j`:
+//!
+//! ```text
+//! tt = (1 + a_i²/6 ∇ₓ²)(1 + a_j²/6 ∇ᵧ²) G^im,   rt = ½ ∇ₓ × (1 + a_j²/6 ∇ᵧ²) G^im,
+//! tr = rt(j, i)ᵀ,                              rr = ¼ ∇ₓ × ∇ᵧ × G^im,
+//! ```
+//!
+//! at `x = x_i`, `y = x_j`, for `i = j` too (the self terms), in scene units.
+//! The image geometry is that of `x̄_j = (x_j, y_j, 2z_f − z_j)`: the
+//! horizontal offset `r_h = (x_i − x_j, y_i − y_j, 0)`, the vertical
+//! `H = h_i + h_j`, and `ρ² = |r_h|² + H²`. Every block is a polynomial in
+//! `1/ρ²` times `1/ρ`, so it costs one inverse square root, and is written
+//! in the frame of `ẑ` and `r_h` (no division by `|r_h|`, which vanishes
+//! for the self terms and for spheres stacked vertically):
+//!
+//! * translation and rotation ([`Axisymmetric`]):
+//!   `M v = iso v + zz ẑ v_z + hh r_h (r_h·v) + hz r_h v_z + zh ẑ (r_h·v)`;
+//! * the couplings ([`Coupling`]), with `q = ẑ × r_h`:
+//!   `M v = spin ẑ × v + shear [r_h (q·v) + q (r_h·v)] + tilt q v_z + lift ẑ (q·v)`.
+//!
+//! The coefficients were derived by differentiating Blake's tensor
+//! symbolically; the tests check them against the self terms of
+//! docs/MODEL.md §11, and `tests/wall_mobility.rs` checks every block
+//! against numerical surface quadrature of Blake's tensor over both
+//! spheres (which equals the Faxén form for a sphere wholly in the fluid).
+
+use crate::simd::Real;
+
+/// The geometry of target `i` and the image of source `j`.
+#[derive(Clone, Copy, Debug)]
+pub struct WallPair<T> {
+    /// Horizontal offset `x_i − x_j`.
+    pub rx: T,
+    /// Horizontal offset `y_i − y_j`.
+    pub ry: T,
+    /// Height of the target's centre above the floor.
+    pub hi: T,
+    /// Height of the source's centre above the floor.
+    pub hj: T,
+    /// The target's radius squared.
+    pub ai2: T,
+    /// The source's radius squared.
+    pub aj2: T,
+}
+
+/// A block that is a true tensor symmetric about the vertical plane
+/// through `ẑ` and `r_h`:
+/// `M v = iso v + zz ẑ v_z + hh r_h (r_h·v) + hz r_h v_z + zh ẑ (r_h·v)`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Axisymmetric<T> {
+    /// Coefficient of `v`.
+    pub iso: T,
+    /// Coefficient of `ẑ v_z`.
+    pub zz: T,
+    /// Coefficient of `r_h (r_h·v)`.
+    pub hh: T,
+    /// Coefficient of `r_h v_z`.
+    pub hz: T,
+    /// Coefficient of `ẑ (r_h·v)`.
+    pub zh: T,
+}
+
+/// A translation–rotation coupling, `q = ẑ × r_h`:
+/// `M v = spin ẑ × v + shear [r_h (q·v) + q (r_h·v)] + tilt q v_z + lift ẑ (q·v)`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Coupling<T> {
+    /// Coefficient of `ẑ × v`.
+    pub spin: T,
+    /// Coefficient of `r_h (q·v) + q (r_h·v)`.
+    pub shear: T,
+    /// Coefficient of `q v_z`.
+    pub tilt: T,
+    /// Coefficient of `ẑ (q·v)`.
+    pub lift: T,
+}
+
+/// The powers `1/ρ, 1/ρ³, …, 1/ρ⁹` of the image distance, and `H`, `H²`.
+#[derive(Clone, Copy)]
+struct Powers<T> {
+    p1: T,
+    p3: T,
+    p5: T,
+    p7: T,
+    p9: T,
+    h: T,
+    h2: T,
+}
+
+impl<T: Real> Powers<T> {
+    #[inline(always)]
+    fn of(g: &WallPair<T>) -> Self {
+        let h = g.hi + g.hj;
+        let h2 = h * h;
+        let rho2 = g.rx.mul_add(g.rx, g.ry.mul_add(g.ry, h2));
+        let p1 = rho2.inv_sqrt();
+        let inv2 = p1 * p1;
+        let p3 = p1 * inv2;
+        let p5 = p3 * inv2;
+        let p7 = p5 * inv2;
+        let p9 = p7 * inv2;
+        Self {
+            p1,
+            p3,
+            p5,
+            p7,
+            p9,
+            h,
+            h2,
+        }
+    }
+}
+
+fn c<T: Real>(x: f64) -> T {
+    T::splat(x)
+}
+
+/// The translation block: Blake's image of a point force, its target
+/// Laplacian on each sphere's radius, and the product of both Laplacians,
+///
+/// ```text
+/// tt = G^im + (a_i²/6) ∇ₓ²G^im + (a_j²/6) ∇ᵧ²G^im + (a_i² a_j²/36) ∇ₓ²∇ᵧ²G^im,
+/// ```
+///
+/// where `∇ᵧ²G^im(x_i, x_j) = [∇ₓ²G^im(x_j, x_i)]ᵀ` (Blake's tensor is
+/// reciprocal), the transpose of the target Laplacian with the roles of
+/// the spheres exchanged.
+#[inline(always)]
+fn translation<T: Real>(g: &WallPair<T>, p: &Powers<T>) -> Axisymmetric<T> {
+    let hh_ij = g.hi * g.hj;
+    let Powers {
+        p1,
+        p3,
+        p5,
+        p7,
+        p9,
+        h,
+        h2,
+    } = *p;
+    // G^im: the point force's image (Blake 1971).
+    let point = Axisymmetric {
+        iso: c::<T>(-0.75) * p1 - c::<T>(1.5) * hh_ij * p3,
+        zz: (c::<T>(3.0) * hh_ij - c::<T>(0.75) * h2) * p3 - c::<T>(4.5) * h2 * hh_ij * p5,
+        hh: c::<T>(-0.75) * p3 + c::<T>(4.5) * hh_ij * p5,
+        hz: c::<T>(0.75) * (g.hj - g.hi) * p3 - c::<T>(4.5) * h * hh_ij * p5,
+        zh: c::<T>(0.75) * (g.hj - g.hi) * p3 + c::<T>(4.5) * h * hh_ij * p5,
+    };
+    // (1/6) ∇²_target G^im with the source at height `s`.
+    let laplacian = |s: T| {
+        let hs = h * s;
+        Axisymmetric {
+            iso: c::<T>(-0.25) * p3 + c::<T>(1.5) * hs * p5,
+            zz: (c::<T>(0.75) * h2 - c::<T>(6.0) * hs) * p5 + c::<T>(7.5) * h2 * hs * p7,
+            hh: c::<T>(0.75) * p5 - c::<T>(7.5) * hs * p7,
+            hz: (c::<T>(0.75) * h - c::<T>(1.5) * s) * p5 + c::<T>(7.5) * h * hs * p7,
+            zh: (c::<T>(0.75) * h + c::<T>(1.5) * s) * p5 - c::<T>(7.5) * h * hs * p7,
+        }
+    };
+    let on_target = laplacian(g.hj);
+    let on_source = laplacian(g.hi);
+    // (1/36) ∇ₓ²∇ᵧ² G^im.
+    let k_hz = c::<T>(7.5) * h * p7 - c::<T>(17.5) * h * h2 * p9;
+    let both = Axisymmetric {
+        iso: c::<T>(0.5) * p5 - c::<T>(2.5) * h2 * p7,
+        zz: c::<T>(-2.0) * p5 + c::<T>(17.5) * h2 * p7 - c::<T>(17.5) * h2 * h2 * p9,
+        hh: c::<T>(-2.5) * p7 + c::<T>(17.5) * h2 * p9,
+        hz: k_hz,
+        zh: -k_hz,
+    };
+    let (ai2, aj2, aij) = (g.ai2, g.aj2, g.ai2 * g.aj2);
+    // The source's Laplacian enters transposed, with r_h reversed:
+    // (hz, zh) → (−zh, −hz).
+    Axisymmetric {
+        iso: point.iso + ai2 * on_target.iso + aj2 * on_source.iso + aij * both.iso,
+        zz: point.zz + ai2 * on_target.zz + aj2 * on_source.zz + aij * both.zz,
+        hh: point.hh + ai2 * on_target.hh + aj2 * on_source.hh + aij * both.hh,
+        hz: point.hz + ai2 * on_target.hz - aj2 * on_source.zh + aij * both.hz,
+        zh: point.zh + ai2 * on_target.zh - aj2 * on_source.hz + aij * both.zh,
+    }
+}
+
+/// The rotation block, `¼ ∇ₓ × ∇ᵧ × G^im` (no Faxén terms: vorticity is
+/// harmonic).
+#[inline(always)]
+fn rotation<T: Real>(p: &Powers<T>) -> Axisymmetric<T> {
+    let hz = c::<T>(-1.125) * p.h * p.p5;
+    Axisymmetric {
+        iso: c::<T>(2.625) * p.p3 - c::<T>(4.5) * p.h2 * p.p5,
+        zz: c::<T>(-2.25) * p.p3 + c::<T>(3.375) * p.h2 * p.p5,
+        hh: c::<T>(-3.375) * p.p5,
+        hz,
+        zh: -hz,
+    }
+}
+
+/// The angular velocity of a target from a force on a source at height
+/// `s` of radius squared `a2`, `½ ∇ₓ × (1 + a²/6 ∇ᵧ²) G^im`.
+#[inline(always)]
+fn spin_from_force<T: Real>(p: &Powers<T>, s: T, a2: T) -> Coupling<T> {
+    let Powers {
+        p3, p5, p7, h, h2, ..
+    } = *p;
+    Coupling {
+        spin: c::<T>(0.75) * (h + s) * p3 - c::<T>(2.25) * h2 * s * p5
+            + a2 * (c::<T>(3.75) * h * h2 * p7 - c::<T>(2.25) * h * p5),
+        shear: c::<T>(2.25) * s * p5 - a2 * c::<T>(3.75) * h * p7,
+        tilt: c::<T>(-0.75) * p3 - c::<T>(4.5) * h * s * p5
+            + a2 * (c::<T>(7.5) * h2 * p7 - c::<T>(1.5) * p5),
+        lift: c::<T>(0.75) * p3,
+    }
+}
+
+/// The wall correction of every block of target `i` and source `j`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct WallBlocks<T> {
+    /// Velocity of `i` from a force on `j`.
+    pub tt: Axisymmetric<T>,
+    /// Angular velocity of `i` from a force on `j`.
+    pub rt: Coupling<T>,
+    /// Velocity of `i` from a torque on `j`.
+    pub tr: Coupling<T>,
+    /// Angular velocity of `i` from a torque on `j`.
+    pub rr: Axisymmetric<T>,
+}
+
+/// The wall correction of target `i` and source `j` (docs/MODEL.md §11):
+/// translation alone, or every block with `ROTATION`.
+#[inline(always)]
+pub fn wall_blocks<T: Real, const ROTATION: bool>(g: &WallPair<T>) -> WallBlocks<T> {
+    let p = Powers::of(g);
+    let tt = translation(g, &p);
+    if !ROTATION {
+        let zero = c::<T>(0.0);
+        let none = Coupling {
+            spin: zero,
+            shear: zero,
+            tilt: zero,
+            lift: zero,
+        };
+        let rr = Axisymmetric {
+            iso: zero,
+            zz: zero,
+            hh: zero,
+            hz: zero,
+            zh: zero,
+        };
+        return WallBlocks {
+            tt,
+            rt: none,
+            tr: none,
+            rr,
+        };
+    }
+    // tr(i, j) = rt(j, i)ᵀ: the source's coupling with r_h and q reversed,
+    // transposed: (spin, shear, tilt, lift) → (−spin, shear, −lift, −tilt).
+    let back = spin_from_force(&p, g.hi, g.ai2);
+    WallBlocks {
+        tt,
+        rt: spin_from_force(&p, g.hj, g.aj2),
+        tr: Coupling {
+            spin: -back.spin,
+            shear: back.shear,
+            tilt: -back.lift,
+            lift: -back.tilt,
+        },
+        rr: rotation(&p),
+    }
+}
+
+impl<T: Real> Axisymmetric<T> {
+    /// `out += M v` for the horizontal offset `(rx, ry)`.
+    #[inline(always)]
+    pub fn add_to(&self, rx: T, ry: T, v: [T; 3], out: &mut [T; 3]) {
+        let rv = rx.mul_add(v[0], ry * v[1]);
+        let horizontal = self.hh.mul_add(rv, self.hz * v[2]);
+        out[0] = self.iso.mul_add(v[0], horizontal.mul_add(rx, out[0]));
+        out[1] = self.iso.mul_add(v[1], horizontal.mul_add(ry, out[1]));
+        out[2] = (self.iso + self.zz).mul_add(v[2], self.zh.mul_add(rv, out[2]));
+    }
+}
+
+impl<T: Real> Coupling<T> {
+    /// `out += M v` for the horizontal offset `(rx, ry)`.
+    #[inline(always)]
+    pub fn add_to(&self, rx: T, ry: T, v: [T; 3], out: &mut [T; 3]) {
+        let rv = rx.mul_add(v[0], ry * v[1]);
+        let qv = rx.mul_add(v[1], -(ry * v[0]));
+        let x = self.shear * (rx * qv - ry * rv) - self.tilt * ry * v[2];
+        let y = self.shear * (ry * qv + rx * rv) + self.tilt * rx * v[2];
+        out[0] = out[0] + x - self.spin * v[1];
+        out[1] = out[1] + y + self.spin * v[0];
+        out[2] = self.lift.mul_add(qv, out[2]);
+    }
+}
+
+impl WallBlocks<f64> {
+    /// The four blocks as 3 × 3 matrices `[tt, tr; rt, rr]` for the
+    /// horizontal offset `(rx, ry)`, row-major, for dense assembly.
+    pub fn matrices(&self, rx: f64, ry: f64) -> [[[f64; 3]; 3]; 4] {
+        let mut out = [[[0.0; 3]; 3]; 4];
+        for col in 0..3 {
+            let mut e = [0.0; 3];
+            e[col] = 1.0;
+            let mut columns = [[0.0; 3]; 4];
+            self.tt.add_to(rx, ry, e, &mut columns[0]);
+            self.tr.add_to(rx, ry, e, &mut columns[1]);
+            self.rt.add_to(rx, ry, e, &mut columns[2]);
+            self.rr.add_to(rx, ry, e, &mut columns[3]);
+            for (block, column) in columns.iter().enumerate() {
+                for row in 0..3 {
+                    out[block][row][col] = column[row];
+                }
+            }
+        }
+        out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The self terms of docs/MODEL.md §11 at ξ = a/h (total mobility =
+    /// free self term + wall correction). Both sides are short sums of
+    /// O(1) terms, so 1e-14 relative is a few dozen roundings.
+    #[test]
+    fn self_terms_match_the_closed_forms() {
+        for (a, h) in [(1.0, 1.0), (1.0, 1.3), (0.5, 2.0), (2.0, 7.0)] {
+            let xi: f64 = a / h;
+            let g = WallPair {
+                rx: 0.0,
+                ry: 0.0,
+                hi: h,
+                hj: h,
+                ai2: a * a,
+                aj2: a * a,
+            };
+            let m = wall_blocks::<f64, true>(&g).matrices(0.0, 0.0);
+            let [tt, tr, rt, rr] = m;
+            let close = |x: f64, y: f64| (x - y).abs() <= 1e-14 * y.abs().max(1.0 / a.powi(3));
+            let free_t = 1.0 / a;
+            let free_r = 0.75 / (a * a * a);
+            assert!(close(
+                free_t + tt[0][0],
+                (1.0 - 9.0 * xi / 16.0 + xi.powi(3) / 8.0 - xi.powi(5) / 16.0) / a
+            ));
+            assert!(close(
+                free_t + tt[1][1],
+                (1.0 - 9.0 * xi / 16.0 + xi.powi(3) / 8.0 - xi.powi(5) / 16.0) / a
+            ));
+            assert!(close(
+                free_t + tt[2][2],
+                (1.0 - 9.0 * xi / 8.0 + xi.powi(3) / 2.0 - xi.powi(5) / 8.0) / a
+            ));
+            assert!(close(
+                free_r + rr[0][0],
+                0.75 / a.powi(3) * (1.0 - 5.0 * xi.powi(3) / 16.0)
+            ));
+            assert!(close(
+                free_r + rr[2][2],
+                0.75 / a.powi(3) * (1.0 - xi.powi(3) / 8.0)
+            ));
+            // Ω = (3/32)(ξ⁴/a²) ẑ × F: a force along +x turns the sphere about +y.
+            let k = 3.0 / 32.0 * xi.powi(4) / (a * a);
+            assert!(close(rt[1][0], k) && close(rt[0][1], -k));
+            assert!(close(tr[0][1], k) && close(tr[1][0], -k), "tr = rtᵀ");
+            for (r, row) in tt.iter().enumerate() {
+                for (c, v) in row.iter().enumerate() {
+                    if r != c {
+                        assert!(v.abs() < 1e-15, "off-diagonal tt {v}");
+                    }
+                }
+            }
+        }
+    }
+
+    /// Reciprocity: the wall blocks of (i, j) are those of (j, i)
+    /// transposed, for unequal radii and heights, off the symmetry axis.
+    #[test]
+    fn blocks_are_reciprocal() {
+        let (hi, hj, ai, aj) = (2.3, 1.4, 1.7, 0.6);
+        let (rx, ry) = (1.1, -0.8);
+        let ij = WallPair {
+            rx,
+            ry,
+            hi,
+            hj,
+            ai2: ai * ai,
+            aj2: aj * aj,
+        };
+        let ji = WallPair {
+            rx: -rx,
+            ry: -ry,
+            hi: hj,
+            hj: hi,
+            ai2: aj * aj,
+            aj2: ai * ai,
+        };
+        let [tt, tr, rt, rr] = wall_blocks::<f64, true>(&ij).matrices(rx, ry);
+        let [tt2, tr2, rt2, rr2] = wall_blocks::<f64, true>(&ji).matrices(-rx, -ry);
+        for r in 0..3 {
+            for col in 0..3 {
+                assert!((tt[r][col] - tt2[col][r]).abs() < 1e-15);
+                assert!((rr[r][col] - rr2[col][r]).abs() < 1e-15);
+                assert!((tr[r][col] - rt2[col][r]).abs() < 1e-15);
+                assert!((rt[r][col] - tr2[col][r]).abs() < 1e-15);
+            }
+        }
+    }
+}

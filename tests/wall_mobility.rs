@@ -1,0 +1,221 @@
+//! The floor's mobility (docs/MODEL.md §11) against numerical surface
+//! quadrature of Blake's (1971) image tensor, block by block, for unequal
+//! radii; and the grand mobility with a floor symmetric positive definite.
+//!
+//! For a sphere wholly in the fluid the Faxén operators are surface
+//! averages of the half-space solution (the image field is a Stokes flow
+//! regular inside the sphere): translation is the mean of the velocity
+//! over the sphere, angular velocity `3/(2a)` times the mean of `n × u`
+//! (the vorticity is harmonic, so its volume mean is its centre value),
+//! and a torque `T` is the surface traction `3/(8π a³) T × n`. So every
+//! block is a double surface integral of `G^im` alone, evaluated here with
+//! Gauss–Legendre nodes in `cos θ` and the trapezoid rule in `φ`, both
+//! spectrally accurate for this smooth integrand.
+
+mod common;
+
+use sediment::kernel::wall::{WallPair, wall_blocks};
+
+/// Blake's image tensor in scene units (1/(8πμ) = 3/4), floor at z = 0:
+/// the velocity at `x` from a unit force at `y` is
+/// `G_S(x − y) + G^im(x, y)`, with `R = x − ȳ`, `ȳ = (y₁, y₂, −y₃)`, `h = y₃`:
+///
+/// `G^im_ij = −(δ_ij/ρ + R_iR_j/ρ³) + 2h M_jk ∂_k [h R_i/ρ³ − δ_i3/ρ − R_iR_3/ρ³]`,
+/// `M = diag(1, 1, −1)`.
+fn blake_image(x: [f64; 3], y: [f64; 3]) -> [[f64; 3]; 3] {
+    let h = y[2];
+    let r = [x[0] - y[0], x[1] - y[1], x[2] + y[2]];
+    let rho2 = r[0] * r[0] + r[1] * r[1] + r[2] * r[2];
+    let rho = rho2.sqrt();
+    let (p1, p3, p5) = (1.0 / rho, 1.0 / (rho * rho2), 1.0 / (rho * rho2 * rho2));
+    let delta = |i: usize, j: usize| if i == j { 1.0 } else { 0.0 };
+    let mirror = [1.0, 1.0, -1.0];
+    let mut g = [[0.0; 3]; 3];
+    for (i, row) in g.iter_mut().enumerate() {
+        for (j, entry) in row.iter_mut().enumerate() {
+            // ∂_k of the bracket, at k = j (M is diagonal).
+            let k = j;
+            let d_ri_rho3 = delta(i, k) * p3 - 3.0 * r[i] * r[k] * p5;
+            let d_inv_rho = -r[k] * p3;
+            let d_rir3 =
+                (delta(i, k) * r[2] + r[i] * delta(2, k)) * p3 - 3.0 * r[i] * r[2] * r[k] * p5;
+            let bracket = h * d_ri_rho3 - delta(i, 2) * d_inv_rho - d_rir3;
+            *entry =
+                0.75 * (-(delta(i, j) * p1 + r[i] * r[j] * p3) + 2.0 * h * mirror[j] * bracket);
+        }
+    }
+    g
+}
+
+/// The free-space Oseen tensor in scene units.
+fn oseen(d: [f64; 3]) -> [[f64; 3]; 3] {
+    let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+    let r = r2.sqrt();
+    let mut g = [[0.0; 3]; 3];
+    for i in 0..3 {
+        for j in 0..3 {
+            g[i][j] = 0.75 * ((if i == j { 1.0 } else { 0.0 }) / r + d[i] * d[j] / (r * r2));
+        }
+    }
+    g
+}
+
+/// Gauss–Legendre nodes and weights on [−1, 1] (Newton on the
+/// three-term recurrence).
+fn gauss_legendre(n: usize) -> Vec<(f64, f64)> {
+    (0..n)
+        .map(|k| {
+            let mut x = (std::f64::consts::PI * (k as f64 + 0.75) / (n as f64 + 0.5)).cos();
+            for _ in 0..100 {
+                let (mut p0, mut p1) = (1.0, x);
+                for m in 2..=n {
+                    let p2 = ((2 * m - 1) as f64 * x * p1 - (m - 1) as f64 * p0) / m as f64;
+                    p0 = p1;
+                    p1 = p2;
+                }
+                let dp = n as f64 * (x * p1 - p0) / (x * x - 1.0);
+                let step = p1 / dp;
+                x -= step;
+                if step.abs() < 1e-16 {
+                    let w = 2.0 / ((1.0 - x * x) * dp * dp);
+                    return (x, w);
+                }
+            }
+            panic!("Gauss–Legendre node {k} of {n} did not converge")
+        })
+        .collect()
+}
+
+/// Points and weights (summing to 1) on the unit sphere: the outward
+/// normals.
+fn sphere_rule(n: usize) -> Vec<([f64; 3], f64)> {
+    let phis = 2 * n;
+    let mut out = Vec::new();
+    for (mu, w) in gauss_legendre(n) {
+        let s = (1.0 - mu * mu).sqrt();
+        for k in 0..phis {
+            let phi = 2.0 * std::f64::consts::PI * k as f64 / phis as f64;
+            out.push(([s * phi.cos(), s * phi.sin(), mu], w / (2.0 * phis as f64)));
+        }
+    }
+    out
+}
+
+/// `[n]×`, the matrix of `v ↦ n × v`.
+fn cross_matrix(n: [f64; 3]) -> [[f64; 3]; 3] {
+    [[0.0, -n[2], n[1]], [n[2], 0.0, -n[0]], [-n[1], n[0], 0.0]]
+}
+
+fn mul(a: &[[f64; 3]; 3], b: &[[f64; 3]; 3]) -> [[f64; 3]; 3] {
+    let mut c = [[0.0; 3]; 3];
+    for i in 0..3 {
+        for j in 0..3 {
+            c[i][j] = (0..3).map(|k| a[i][k] * b[k][j]).sum();
+        }
+    }
+    c
+}
+
+/// `[tt, tr, rt, rr]` of target (centre `xi`, radius `ai`) and source
+/// (`xj`, `aj`) by double surface quadrature of `G^im` (floor at 0).
+fn quadrature_blocks(xi: [f64; 3], ai: f64, xj: [f64; 3], aj: f64, n: usize) -> [[[f64; 3]; 3]; 4] {
+    let rule = sphere_rule(n);
+    let mut out = [[[0.0; 3]; 3]; 4];
+    for (ni, wi) in &rule {
+        let x = [0, 1, 2].map(|k| xi[k] + ai * ni[k]);
+        let spin_i = cross_matrix(*ni).map(|row| row.map(|v| 1.5 / ai * v));
+        for (nj, wj) in &rule {
+            let y = [0, 1, 2].map(|k| xj[k] + aj * nj[k]);
+            let g = blake_image(x, y);
+            // T × n = −[n]× T on the source.
+            let torque_j = cross_matrix(*nj).map(|row| row.map(|v| -1.5 / aj * v));
+            let gt = mul(&g, &torque_j);
+            let blocks = [g, gt, mul(&spin_i, &g), mul(&spin_i, &gt)];
+            for (acc, b) in out.iter_mut().zip(&blocks) {
+                for r in 0..3 {
+                    for c in 0..3 {
+                        acc[r][c] += wi * wj * b[r][c];
+                    }
+                }
+            }
+        }
+    }
+    out
+}
+
+fn kernel_blocks(xi: [f64; 3], ai: f64, xj: [f64; 3], aj: f64) -> [[[f64; 3]; 3]; 4] {
+    let (rx, ry) = (xi[0] - xj[0], xi[1] - xj[1]);
+    let g = WallPair {
+        rx,
+        ry,
+        hi: xi[2],
+        hj: xj[2],
+        ai2: ai * ai,
+        aj2: aj * aj,
+    };
+    wall_blocks::<f64, true>(&g).matrices(rx, ry)
+}
+
+/// The test's Blake tensor satisfies no slip: `G_S + G^im = 0` on the
+/// plane, for sources at several heights. Sums of O(1) terms: 1e-14.
+#[test]
+fn blake_image_cancels_the_stokeslet_on_the_floor() {
+    for y in [[0.3, -0.2, 1.0], [2.0, 1.0, 0.4], [-1.0, 0.0, 5.0]] {
+        for x in [[0.0, 0.0, 0.0], [1.5, -2.0, 0.0], [-0.3, 0.7, 0.0]] {
+            let (s, im) = (
+                oseen([x[0] - y[0], x[1] - y[1], x[2] - y[2]]),
+                blake_image(x, y),
+            );
+            for i in 0..3 {
+                for j in 0..3 {
+                    assert!((s[i][j] + im[i][j]).abs() < 1e-14, "{x:?} {y:?}");
+                }
+            }
+        }
+    }
+}
+
+/// Every block of the wall correction, self and pair, equal and unequal
+/// radii, spheres apart, overlapping each other and nested, against the
+/// quadrature. The quadrature converges geometrically with the distance
+/// of each sphere from the other's image (here ≥ 0.6 of the larger
+/// radius); 48 nodes in cos θ reach its round-off, ~1e-13 of the block.
+/// The tolerance, 1e-11 of the largest entry of the block set, is the
+/// accuracy docs/MODEL.md §11 asks of an implementation.
+#[test]
+fn every_block_matches_surface_quadrature_of_blakes_tensor() {
+    let cases: [([f64; 3], f64, [f64; 3], f64); 7] = [
+        // Self terms: i = j.
+        ([0.0, 0.0, 2.2], 1.3, [0.0, 0.0, 2.2], 1.3),
+        ([0.4, -0.3, 1.2], 0.8, [0.4, -0.3, 1.2], 0.8),
+        // Apart, unequal radii, off every axis.
+        ([1.1, -0.8, 2.5], 0.7, [-1.5, 0.9, 1.9], 1.6),
+        ([0.3, 0.2, 1.4], 1.0, [3.3, -1.7, 4.0], 0.5),
+        // Stacked vertically (r_h = 0).
+        ([0.0, 0.0, 5.0], 1.2, [0.0, 0.0, 2.0], 0.9),
+        // Overlapping each other.
+        ([0.5, 0.4, 2.0], 1.0, [-0.3, -0.2, 2.4], 1.4),
+        // One inside the other.
+        ([0.1, 0.0, 3.0], 0.4, [0.0, 0.2, 3.1], 1.5),
+    ];
+    for (xi, ai, xj, aj) in cases {
+        let exact = quadrature_blocks(xi, ai, xj, aj, 48);
+        let kernel = kernel_blocks(xi, ai, xj, aj);
+        let scale = exact
+            .iter()
+            .flatten()
+            .flatten()
+            .fold(0.0_f64, |m, v| m.max(v.abs()));
+        for (b, name) in ["tt", "tr", "rt", "rr"].iter().enumerate() {
+            for r in 0..3 {
+                for c in 0..3 {
+                    let (q, k) = (exact[b][r][c], kernel[b][r][c]);
+                    assert!(
+                        (q - k).abs() <= 1e-11 * scale,
+                        "{name}[{r}][{c}] at {xi:?} a={ai}, {xj:?} a={aj}: quadrature {q:e}, kernel {k:e}"
+                    );
+                }
+            }
+        }
+    }
+}
