@@ -38,6 +38,9 @@ pub enum Error {
     },
     /// The far-field tree has no matrix for dense LU to factor.
     TreeWithLu,
+    /// The tree was asked for above a floor, whose image terms it does not
+    /// carry yet.
+    TreeWithFloor,
     /// The integrator asked for does not integrate the scene's model.
     IntegratorMismatch {
         /// The scene file.
@@ -116,6 +119,11 @@ impl fmt::Display for Error {
             Self::TreeWithLu => write!(
                 f,
                 "far_field = \"tree\" has no matrix to factor: use method = \"gmres\" with it"
+            ),
+            Self::TreeWithFloor => write!(
+                f,
+                "far_field = \"tree\" does not carry a floor's image terms yet: use \"exact\" \
+                 (or \"auto\", which takes exact pair sums above a floor)"
             ),
             Self::IntegratorMismatch {
                 scene,

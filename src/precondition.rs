@@ -29,6 +29,7 @@
 //!   configuration.
 
 use crate::kernel;
+use crate::kernel::wall::{WallPair, wall_blocks};
 use crate::neighbors::OverlapLists;
 use crate::operator::{Blocks, DenseMobility};
 use crate::particles::Particles;
@@ -40,14 +41,42 @@ use nalgebra::{Cholesky, DMatrix, DVector, Dyn};
 use rayon::prelude::*;
 use std::collections::HashMap;
 
-/// The inverse of the self mobility as a diagonal right preconditioner.
+/// The inverse of the self mobility's diagonal as a diagonal right
+/// preconditioner: `a` and `4a³/3` in unbounded fluid, the inverse of the
+/// diagonal of the self block with its wall terms above a floor
+/// (docs/MODEL.md §11; a sphere damped to a zero diagonal keeps the free
+/// value, which only scales).
 pub fn self_resistance(p: &Particles, blocks: Blocks) -> Diagonal {
     let n = p.len();
     let mut d = vec![0.0; blocks.dim(n)];
+    let wall = p.wall_heights();
     for (k, &a) in p.radius.iter().enumerate() {
-        d[3 * k..3 * k + 3].fill(1.0 / kernel::self_translation(a));
-        if blocks.rotation() {
-            d[3 * n + 3 * k..3 * n + 3 * k + 3].fill(1.0 / kernel::self_rotation(a));
+        let (mut t, mut r) = (
+            [kernel::self_translation(a); 3],
+            [kernel::self_rotation(a); 3],
+        );
+        if let Some((heights, damping)) = &wall {
+            let own = WallPair {
+                rx: 0.0,
+                ry: 0.0,
+                hi: heights[k],
+                hj: heights[k],
+                ai2: a * a,
+                aj2: a * a,
+            };
+            let [tt, _, _, rr] = wall_blocks::<f64, true>(&own).matrices(0.0, 0.0);
+            let d2 = damping[k] * damping[k];
+            for c in 0..3 {
+                t[c] = d2 * (t[c] + tt[c][c]);
+                r[c] = d2 * (r[c] + rr[c][c]);
+            }
+        }
+        let inverse = |m: f64, free: f64| if m > 0.0 { 1.0 / m } else { 1.0 / free };
+        for c in 0..3 {
+            d[3 * k + c] = inverse(t[c], kernel::self_translation(a));
+            if blocks.rotation() {
+                d[3 * n + 3 * k + c] = inverse(r[c], kernel::self_rotation(a));
+            }
         }
     }
     Diagonal(d)
@@ -341,9 +370,7 @@ impl LocalBlocks {
         let factors = members
             .par_iter()
             .map(|m| {
-                let sub = Particles::from_spheres(
-                    m.iter().map(|&k| ([p.x[k], p.y[k], p.z[k]], p.radius[k])),
-                );
+                let sub = p.subset(m);
                 let dense = DenseMobility::assemble(&sub, blocks);
                 let dim = dense.dim();
                 DMatrix::from_fn(dim, dim, |r, c| dense.get(r, c)).cholesky()

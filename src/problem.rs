@@ -71,6 +71,8 @@ pub struct SolveStats {
     pub contact_pairs: usize,
     /// Largest contact overlap δ, a_ref.
     pub max_overlap: f64,
+    /// Largest overlap of a sphere with the floor, as a share of its radius.
+    pub max_floor_overlap: f64,
     /// The GMRES preconditioner used (empty for LU or a product).
     pub preconditioner: String,
     /// The far field used, why, and (for the tree) its parameters and error.
@@ -102,7 +104,7 @@ pub fn solve(scene: &Scene, options: &SolveOptions) -> Result<Solution, Error> {
     let dim = blocks.dim(n);
     match options.problem {
         Problem::Mobility => {
-            let (loads, ContactStats { pairs, max_overlap }) = match &options.loads {
+            let (loads, contacts) = match &options.loads {
                 Some(given) => (
                     given.generalised(blocks.rotation()),
                     ContactStats::default(),
@@ -116,7 +118,15 @@ pub fn solve(scene: &Scene, options: &SolveOptions) -> Result<Solution, Error> {
             };
             let (velocities, mut stats) =
                 apply_mobility(&scene.particles, blocks, &options.solver, &loads)?;
-            (stats.contact_pairs, stats.max_overlap) = (pairs, max_overlap);
+            (
+                stats.contact_pairs,
+                stats.max_overlap,
+                stats.max_floor_overlap,
+            ) = (
+                contacts.pairs,
+                contacts.max_overlap,
+                contacts.max_floor_overlap,
+            );
             Ok(Solution {
                 blocks,
                 velocities,
@@ -155,7 +165,7 @@ pub fn apply_mobility(
     settings: &SolverSettings,
     loads: &[f64],
 ) -> Result<(Vec<f64>, SolveStats), Error> {
-    refuse_tree_with_lu(settings)?;
+    refuse_tree_where_unsupported(settings, p)?;
     let n = p.len();
     let mut stats = SolveStats::default();
     let mut velocities = vec![0.0; blocks.dim(n)];
@@ -195,7 +205,7 @@ pub fn solve_resistance(
     settings: &SolverSettings,
     velocities: &[f64],
 ) -> Result<(Vec<f64>, SolveStats), Error> {
-    refuse_tree_with_lu(settings)?;
+    refuse_tree_where_unsupported(settings, p)?;
     let n = p.len();
     let dim = blocks.dim(n);
     let mut stats = SolveStats::default();
@@ -204,7 +214,7 @@ pub fn solve_resistance(
     let residual_op;
     match settings.method {
         Method::Gmres => {
-            let (tree, reason) = wants_tree(settings.far_field, n, settings.accuracy);
+            let (tree, reason) = wants_tree(settings.far_field, p, settings.accuracy);
             let pre = ResistancePreconditioner::choose(p, blocks);
             stats.preconditioner = pre.to_string();
             if tree {
@@ -259,9 +269,14 @@ pub fn solve_resistance(
     Ok((loads, stats))
 }
 
-fn refuse_tree_with_lu(settings: &SolverSettings) -> Result<(), Error> {
+/// Refuses the tree where it cannot serve: with dense LU, and above a
+/// floor.
+fn refuse_tree_where_unsupported(settings: &SolverSettings, p: &Particles) -> Result<(), Error> {
     if settings.far_field == FarField::Tree && settings.method == Method::Lu {
         return Err(Error::TreeWithLu);
+    }
+    if settings.far_field == FarField::Tree && p.domain.floor().is_some() {
+        return Err(Error::TreeWithFloor);
     }
     Ok(())
 }

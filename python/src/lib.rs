@@ -33,7 +33,7 @@ pyo3::create_exception!(
 fn to_py(e: Error) -> PyErr {
     match e {
         Error::Scene(e) => SceneError::new_err(e.to_string()),
-        e @ (Error::InvalidArgument { .. } | Error::TreeWithLu) => {
+        e @ (Error::InvalidArgument { .. } | Error::TreeWithLu | Error::TreeWithFloor) => {
             PyValueError::new_err(e.to_string())
         }
         e => PyRuntimeError::new_err(e.to_string()),

@@ -130,17 +130,23 @@ impl FactoredStep {
 }
 
 /// The groups of touching spheres: connected components of the contact
-/// graph, each cut breadth-first into pieces of at most [`MAX_GROUP`].
+/// graph (a sphere on the floor alone is one), each cut breadth-first into
+/// pieces of at most [`MAX_GROUP`].
 fn groups_of(n: usize, contacts: &[LinearisedContact]) -> Vec<Vec<usize>> {
     let mut partners = vec![Vec::new(); n];
+    let mut touching = vec![false; n];
     for c in contacts {
-        partners[c.i].push(c.j);
-        partners[c.j].push(c.i);
+        touching[c.i] = true;
+        if let Some(j) = c.j {
+            touching[j] = true;
+            partners[c.i].push(j);
+            partners[j].push(c.i);
+        }
     }
     let mut seen = vec![false; n];
     let mut groups = Vec::new();
     for start in 0..n {
-        if seen[start] || partners[start].is_empty() {
+        if seen[start] || !touching[start] {
             continue;
         }
         let mut order = vec![start];
@@ -182,7 +188,14 @@ fn group_jacobian(
         }
     };
     for c in contacts {
-        match (slot.get(&c.i), slot.get(&c.j)) {
+        let Some(partner) = c.j else {
+            // The floor holds its sphere alone.
+            if let Some(&i) = slot.get(&c.i) {
+                add(i, i, 1.0, &c.stiffness);
+            }
+            continue;
+        };
+        match (slot.get(&c.i), slot.get(&partner)) {
             (Some(&i), Some(&j)) => {
                 add(i, i, 1.0, &c.stiffness);
                 add(j, j, 1.0, &c.stiffness);
@@ -196,11 +209,7 @@ fn group_jacobian(
             (None, None) => {}
         }
     }
-    let members = Particles::from_spheres(
-        spheres
-            .iter()
-            .map(|&k| ([p.x[k], p.y[k], p.z[k]], p.radius[k])),
-    );
+    let members = p.subset(&spheres);
     let mobility = DenseMobility::assemble(&members, Blocks::Translation);
     let m = DMatrix::from_column_slice(dim, dim, &mobility.into_column_major());
     let mut jacobian = m * stiffness;

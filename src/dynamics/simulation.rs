@@ -599,6 +599,18 @@ impl<'a> Simulation<'a> {
             });
         }
         let (delta, overlap, pairs) = self.system.overlaps(trial.state.positions());
+        let floor_overlap = self.system.floor_overlap(trial.state.positions());
+        if floor_overlap >= RUNAWAY_OVERLAP {
+            return Err(Error::Diverged {
+                t,
+                why: format!(
+                    "a sphere's centre reached the floor (it overlaps the floor by {:.0}% of its \
+                     radius): raise [physics] stiffness or lower [run] tolerance",
+                    100.0 * floor_overlap
+                ),
+            });
+        }
+        work.max_floor_overlap = work.max_floor_overlap.max(floor_overlap);
         work.max_overlap = work.max_overlap.max(delta);
         work.max_contact_pairs = work.max_contact_pairs.max(pairs as u64);
         if overlap >= RUNAWAY_OVERLAP {

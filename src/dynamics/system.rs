@@ -32,6 +32,10 @@ pub struct WorkStats {
     /// The most overlapping pairs of any accepted state.
     #[serde(default)]
     pub max_contact_pairs: u64,
+    /// Largest overlap of a sphere with the floor in any accepted state,
+    /// as a share of its radius.
+    #[serde(default)]
+    pub max_floor_overlap: f64,
 }
 
 /// The contacts of one step ([`System::step_contacts`]).
@@ -157,6 +161,7 @@ impl<'a> System<'a> {
                 .enumerate()
                 .map(|(k, &a)| ([x[3 * k], x[3 * k + 1], x[3 * k + 2]], a)),
         )
+        .in_domain(self.scene.particles.domain)
     }
 
     /// External forces on the spheres `p` (weights plus contacts): 3N.
@@ -227,30 +232,33 @@ impl<'a> System<'a> {
     }
 
     /// The contacts of a step of size `h` from `x` (docs/MODEL.md §6):
-    /// whether spheres touch at `x`, and, when the same pairs touch at the
-    /// Euler prediction `x + h u` (`u` the velocities at `x`), the largest
-    /// `k (1/a_i + 1/a_j)` over them, a bound on the springs' relaxation
-    /// rate `k m` (m ≤ the sum of the two self-mobilities).
+    /// whether spheres touch (each other or the floor) at `x`, and, when
+    /// the same contacts hold at the Euler prediction `x + h u` (`u` the
+    /// velocities at `x`), the largest `k (1/a_i + 1/a_j)` over them (`k/a_i`
+    /// on the floor), a bound on the springs' relaxation rate `k m` (m ≤ the
+    /// sum of the self-mobilities, which the floor only lowers).
     pub fn step_contacts(&self, x: &[f64], u: &[f64], h: f64) -> StepContacts {
         if !self.scene.physics.contacts {
             return StepContacts::default();
         }
-        let pairs = |x: &[f64]| -> Vec<(usize, usize)> {
-            crate::neighbors::overlapping_pairs(&self.particles(x), 1.0)
+        let contacts = |x: &[f64]| -> Vec<(usize, Option<usize>)> {
+            let p = self.particles(x);
+            crate::neighbors::overlapping_pairs(&p, 1.0)
                 .iter()
-                .map(|o| (o.i, o.j))
+                .map(|o| (o.i, Some(o.j)))
+                .chain(crate::forces::contacts::floor_overlaps(&p).map(|(i, _)| (i, None)))
                 .collect()
         };
-        let now = pairs(x);
+        let now = contacts(x);
         if now.is_empty() {
             return StepContacts::default();
         }
         let predicted: Vec<f64> = x.iter().zip(u).map(|(x, u)| x + h * u).collect();
         let a = &self.scene.particles.radius;
         let k = self.scene.physics.stiffness;
-        let lasting_rate = (now == pairs(&predicted)).then(|| {
+        let lasting_rate = (now == contacts(&predicted)).then(|| {
             now.iter()
-                .map(|&(i, j)| k * (1.0 / a[i] + 1.0 / a[j]))
+                .map(|&(i, j)| k * (1.0 / a[i] + j.map_or(0.0, |j| 1.0 / a[j])))
                 .fold(0.0, f64::max)
         });
         StepContacts {
@@ -274,5 +282,14 @@ impl<'a> System<'a> {
             })
             .fold((0.0f64, 0.0f64), |(d, f), (d2, f2)| (d.max(d2), f.max(f2)));
         (delta, fraction, pairs.len())
+    }
+
+    /// The largest overlap of a sphere with the floor at positions `x`, as
+    /// a share of its radius, `(a − h)/a` (0 without a floor or overlap).
+    pub fn floor_overlap(&self, x: &[f64]) -> f64 {
+        let p = self.particles(x);
+        crate::forces::contacts::floor_overlaps(&p)
+            .map(|(i, delta)| delta / p.radius[i])
+            .fold(0.0, f64::max)
     }
 }

@@ -1,6 +1,8 @@
 //! Soft contacts (docs/MODEL.md §7; thesis §2.8): every overlapping pair pushes
 //! apart with a Hookean force `k δ r̂`, `δ = a_i + a_j − r`, along the line of
-//! centres. Pairs come from [`crate::neighbors`] (an R*-tree).
+//! centres. Pairs come from [`crate::neighbors`] (an R*-tree). Above a
+//! floor, a sphere that overlaps it is pushed up by the same spring on its
+//! overlap with the plane, `k (a − h) ẑ` (docs/MODEL.md §11).
 
 use crate::neighbors::overlapping_pairs;
 use crate::particles::Particles;
@@ -12,6 +14,11 @@ pub struct ContactStats {
     pub pairs: usize,
     /// Largest overlap δ, in units of a_ref.
     pub max_overlap: f64,
+    /// Spheres overlapping the floor.
+    pub floor_contacts: usize,
+    /// Largest overlap with the floor as a share of the sphere's radius,
+    /// `(a − h)/a`.
+    pub max_floor_overlap: f64,
 }
 
 /// Adds the contact forces of stiffness `k` to the 3N force vector `forces`
@@ -33,7 +40,22 @@ pub fn add_contact_forces(p: &Particles, k: f64, forces: &mut [f64]) -> ContactS
             forces[3 * o.j + c] -= push[c];
         }
     }
+    for (i, delta) in floor_overlaps(p) {
+        stats.floor_contacts += 1;
+        stats.max_floor_overlap = stats.max_floor_overlap.max(delta / p.radius[i]);
+        forces[3 * i + 2] += k * delta;
+    }
     stats
+}
+
+/// The spheres that overlap the floor and by how much, `a − h` (none in
+/// unbounded fluid).
+pub fn floor_overlaps(p: &Particles) -> impl Iterator<Item = (usize, f64)> + '_ {
+    let floor = p.domain.floor();
+    (0..p.len()).filter_map(move |i| {
+        let delta = p.radius[i] - (p.z[i] - floor?);
+        (delta > 0.0).then_some((i, delta))
+    })
 }
 
 /// One overlapping pair's spring linearised along its line of centres:
@@ -41,19 +63,21 @@ pub fn add_contact_forces(p: &Particles, k: f64, forces: &mut [f64]) -> ContactS
 /// `G = −k r̂ r̂ᵀ` (symmetric, negative semidefinite). The exact derivative
 /// of `k δ r̂` adds `k (δ/r)(I − r̂ r̂ᵀ)` across the line, which is small
 /// (δ ≪ r) and indefinite; it is left out so that the linearisation damps
-/// and never amplifies (docs/MODEL.md §6).
+/// and never amplifies (docs/MODEL.md §6). A sphere on the floor has
+/// `∂F_i/∂x_i = G = −k ẑẑᵀ`, exactly, and no partner.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct LinearisedContact {
     /// The lower index.
     pub i: usize,
-    /// The higher index.
-    pub j: usize,
+    /// The higher index, or `None` for the floor.
+    pub j: Option<usize>,
     /// `G` (row-major 3 × 3).
     pub stiffness: [[f64; 3]; 3],
 }
 
 /// The linearised springs of every overlapping pair of `p` with stiffness
-/// `k` (concentric pairs, which have no line of centres, excepted).
+/// `k` (concentric pairs, which have no line of centres, excepted), then of
+/// every sphere overlapping the floor.
 pub fn linearised_contacts(p: &Particles, k: f64) -> Vec<LinearisedContact> {
     overlapping_pairs(p, 1.0)
         .into_iter()
@@ -68,10 +92,19 @@ pub fn linearised_contacts(p: &Particles, k: f64) -> Vec<LinearisedContact> {
             }
             LinearisedContact {
                 i: o.i,
-                j: o.j,
+                j: Some(o.j),
                 stiffness: g,
             }
         })
+        .chain(floor_overlaps(p).map(|(i, _)| {
+            let mut g = [[0.0; 3]; 3];
+            g[2][2] = -k;
+            LinearisedContact {
+                i,
+                j: None,
+                stiffness: g,
+            }
+        }))
         .collect()
 }
 

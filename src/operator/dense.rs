@@ -2,6 +2,7 @@
 //! fast path is checked against, and the matrix the LU solver factors.
 
 use super::{Blocks, Mobility};
+use crate::kernel::wall::{WallPair, wall_blocks};
 use crate::kernel::{self, PairCoefficients};
 use crate::particles::Particles;
 use crate::solver::LinearOperator;
@@ -23,12 +24,14 @@ impl DenseMobility {
         dim * dim * std::mem::size_of::<f64>() as u64
     }
 
-    /// Assembles every block from [`kernel::pair`], in parallel over source
-    /// columns (each task owns three contiguous columns).
+    /// Assembles every block from [`kernel::pair`] (and, above a floor,
+    /// [`kernel::wall`] on every pair and every sphere itself), in parallel
+    /// over source columns (each task owns three contiguous columns).
     pub fn assemble(particles: &Particles, blocks: Blocks) -> Self {
         let n = particles.len();
         let dim = blocks.dim(n);
         let mut data = vec![0.0; dim * dim];
+        let wall = particles.wall_heights();
         data.par_chunks_mut(3 * dim)
             .enumerate()
             .for_each(|(triple, columns)| {
@@ -38,6 +41,18 @@ impl DenseMobility {
                     (triple - n, true)
                 };
                 fill_source_columns(particles, blocks, source, torque_columns, columns, dim);
+                if let Some((heights, damping)) = &wall {
+                    let sphere = Wall { heights, damping };
+                    add_wall_columns(
+                        particles,
+                        blocks,
+                        &sphere,
+                        source,
+                        torque_columns,
+                        columns,
+                        dim,
+                    );
+                }
             });
         Self { blocks, n, data }
     }
@@ -107,6 +122,58 @@ fn fill_source_columns(
                 column[3 * i + alpha] = upper[(alpha, beta)];
                 if blocks.rotation() {
                     column[3 * n + 3 * i + alpha] = lower[(alpha, beta)];
+                }
+            }
+        }
+    }
+}
+
+/// Every sphere's height for its wall terms and the damping of its rows
+/// and columns ([`crate::domain::wall_height_and_damping`]).
+struct Wall<'a> {
+    heights: &'a [f64],
+    damping: &'a [f64],
+}
+
+/// Adds the floor's blocks to the three columns of source `j`'s force (or
+/// torque), every target including `j` itself, and damps the columns and
+/// rows of spheres that overlap the floor (docs/MODEL.md §11).
+fn add_wall_columns(
+    p: &Particles,
+    blocks: Blocks,
+    wall: &Wall,
+    j: usize,
+    torque: bool,
+    columns: &mut [f64],
+    dim: usize,
+) {
+    let n = p.len();
+    let aj = p.radius[j];
+    for i in 0..n {
+        let (rx, ry) = (p.x[i] - p.x[j], p.y[i] - p.y[j]);
+        let pair = WallPair {
+            rx,
+            ry,
+            hi: wall.heights[i],
+            hj: wall.heights[j],
+            ai2: p.radius[i] * p.radius[i],
+            aj2: aj * aj,
+        };
+        let [tt, tr, rt, rr] = if blocks.rotation() {
+            wall_blocks::<f64, true>(&pair).matrices(rx, ry)
+        } else {
+            wall_blocks::<f64, false>(&pair).matrices(rx, ry)
+        };
+        let (upper, lower) = if torque { (tr, rr) } else { (tt, rt) };
+        let scale = wall.damping[i] * wall.damping[j];
+        for beta in 0..3 {
+            let column = &mut columns[beta * dim..(beta + 1) * dim];
+            for alpha in 0..3 {
+                let row = 3 * i + alpha;
+                column[row] = scale * (column[row] + upper[alpha][beta]);
+                if blocks.rotation() {
+                    let row = 3 * n + row;
+                    column[row] = scale * (column[row] + lower[alpha][beta]);
                 }
             }
         }

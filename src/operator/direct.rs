@@ -13,6 +13,7 @@
 //! results do not depend on it (they differ in the last bits between the
 //! vector paths, by at most 1e-14 relative: `tests/simd_paths.rs`).
 
+use super::wall_sum::{WallSources, WallTarget, accumulate_wall};
 use super::{Blocks, Mobility};
 use crate::kernel::{self, far};
 use crate::neighbors::OverlapLists;
@@ -58,6 +59,8 @@ pub struct DirectMobility {
     sources: Vec<SourceBlock>,
     /// Pairs closer than contact, which the vector loop masks out.
     overlaps: OverlapLists,
+    /// Above a floor, the sources of its image terms.
+    wall: Option<WallSources>,
     /// Forces and torques repacked from the input vector on every product,
     /// kept here so that a product allocates nothing.
     loads: Mutex<Vec<LoadBlock>>,
@@ -89,18 +92,21 @@ impl DirectMobility {
             particles: particles.clone(),
             sources,
             overlaps: OverlapLists::new(particles),
+            wall: WallSources::new(particles),
             loads: Mutex::new(vec![LoadBlock::default(); n_blocks]),
         }
     }
 
+    /// Packs the loads, each damped where its sphere overlaps the floor.
     fn pack_loads(&self, input: &[f64], loads: &mut [LoadBlock]) {
         let n = self.particles.len();
         for j in 0..n {
             let (b, l) = (j / WIDTH, j % WIDTH);
+            let d = self.wall.as_ref().map_or(1.0, |w| w.damping[j]);
             for c in 0..3 {
-                loads[b].f[c][l] = input[3 * j + c];
+                loads[b].f[c][l] = d * input[3 * j + c];
                 if self.blocks.rotation() {
-                    loads[b].t[c][l] = input[3 * n + 3 * j + c];
+                    loads[b].t[c][l] = d * input[3 * n + 3 * j + c];
                 }
             }
         }
@@ -238,19 +244,22 @@ pub(super) fn accumulate<V: Vector, const ROTATION: bool>(
     }
 }
 
-/// Adds the exact overlap blocks of the sources that overlap target `i`.
+/// Adds the exact overlap blocks of the sources that overlap target `i`
+/// (their loads damped as in [`DirectMobility::pack_loads`]).
 fn add_overlapping<const ROTATION: bool>(
-    p: &Particles,
-    partners: &[usize],
+    op: &DirectMobility,
     input: &[f64],
     i: usize,
     sums: &mut TargetSums,
 ) {
+    let p = &op.particles;
     let n = p.len();
     let ai = p.radius[i];
-    let triple = |v: &[f64], k: usize| [v[3 * k], v[3 * k + 1], v[3 * k + 2]];
+    let damping = |k: usize| op.wall.as_ref().map_or(1.0, |w| w.damping[k]);
+    let triple =
+        |v: &[f64], k: usize| [v[3 * k], v[3 * k + 1], v[3 * k + 2]].map(|x| damping(k) * x);
     let xi = [p.x[i], p.y[i], p.z[i]];
-    for &j in partners {
+    for &j in op.overlaps.partners(i) {
         let d = [xi[0] - p.x[j], xi[1] - p.y[j], xi[2] - p.z[j]];
         let t = ROTATION.then(|| triple(&input[3 * n..], j));
         kernel::add_pair_velocity(
@@ -293,16 +302,33 @@ fn targets<V: Vector, const ROTATION: bool>(
         *t = Target::at([p.x[i], p.y[i], p.z[i]], p.radius[i]);
     }
     accumulate_in_runs::<V, ROTATION>(&op.sources, loads, &tgt[..count], &mut acc[..count]);
+    if let Some(wall) = &op.wall {
+        for (k, a) in acc.iter_mut().enumerate().take(count) {
+            let target = WallTarget::of(p, first + k, wall.heights[first + k]);
+            accumulate_wall::<V, ROTATION>(&wall.blocks, loads, &target, a);
+        }
+    }
     for (k, (u_i, a)) in u.chunks_exact_mut(3).zip(&acc).enumerate() {
         let i = first + k;
         let (far_u, far_w) = a.sums();
         let mut sums = TargetSums { u: far_u, w: far_w };
-        add_overlapping::<ROTATION>(p, op.overlaps.partners(i), input, i, &mut sums);
+        add_overlapping::<ROTATION>(op, input, i, &mut sums);
         let radius = p.radius[i];
+        let d = op.wall.as_ref().map_or(1.0, |w| w.damping[i]);
         for c in 0..3 {
-            u_i[c] = sums.u[c] + kernel::self_translation(radius) * input[3 * i + c];
+            let own = d * input[3 * i + c];
+            u_i[c] = sums.u[c] + kernel::self_translation(radius) * own;
             if ROTATION {
-                w[3 * k + c] = sums.w[c] + kernel::self_rotation(radius) * input[3 * n + 3 * i + c];
+                let own = d * input[3 * n + 3 * i + c];
+                w[3 * k + c] = sums.w[c] + kernel::self_rotation(radius) * own;
+            }
+        }
+        if op.wall.is_some() {
+            for c in 0..3 {
+                u_i[c] *= d;
+                if ROTATION {
+                    w[3 * k + c] *= d;
+                }
             }
         }
     }

@@ -176,10 +176,22 @@ impl FarFieldReport {
     }
 }
 
-/// Whether to use the tree: asked for, or `auto` and large enough for
-/// `accuracy` ([`tree_from`]).
-pub fn wants_tree(asked: FarField, n: usize, accuracy: f64) -> (bool, String) {
+/// Whether to use the tree for the spheres `p`: asked for, or `auto` and
+/// large enough for `accuracy` ([`tree_from`]). Above a floor the tree is
+/// never taken: it does not carry the image terms (docs/MODEL.md §11), and
+/// asking for it there is refused before this is reached
+/// ([`crate::error::Error::TreeWithFloor`]).
+pub fn wants_tree(asked: FarField, p: &Particles, accuracy: f64) -> (bool, String) {
+    let n = p.len();
     let from = tree_from(accuracy);
+    if p.domain.floor().is_some() && asked != FarField::Exact {
+        return (
+            false,
+            "above a floor: exact pair sums with the floor's image terms, which the octree \
+             does not carry yet"
+                .into(),
+        );
+    }
     match asked {
         FarField::Exact => (false, "asked for: exact pair sums".into()),
         FarField::Tree => (true, "asked for: the octree".into()),
@@ -224,7 +236,7 @@ impl FarFieldChoice {
         settings: &SolverSettings,
         checks: &[&[f64]],
     ) -> (Self, Operator) {
-        let (tree, reason) = wants_tree(settings.far_field, p.len(), settings.accuracy);
+        let (tree, reason) = wants_tree(settings.far_field, p, settings.accuracy);
         if tree {
             let (tree, report) = tree_for_accuracy(p, blocks, settings.accuracy, checks, reason);
             let choice = Self {

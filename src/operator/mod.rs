@@ -9,6 +9,7 @@ pub mod dense;
 pub mod direct;
 pub mod far_field;
 pub mod tree;
+mod wall_sum;
 
 pub use dense::DenseMobility;
 pub use direct::DirectMobility;

@@ -52,6 +52,10 @@ pub struct SolveSummary<'a> {
     pub contact_pairs: usize,
     /// Largest contact overlap δ, a_ref.
     pub max_overlap: f64,
+    /// Height of the no-slip floor, if the scene has one.
+    pub floor: Option<f64>,
+    /// Largest overlap of a sphere with the floor, as a share of its radius.
+    pub max_floor_overlap: f64,
     /// Why that far field.
     pub far_field_reason: String,
     /// The tree's opening angle, expansion order and sampled relative error.
@@ -113,6 +117,8 @@ impl<'a> SolveSummary<'a> {
             residual_history: &s.residual_history,
             contact_pairs: s.contact_pairs,
             max_overlap: s.max_overlap,
+            floor: scene.particles.domain.floor(),
+            max_floor_overlap: s.max_floor_overlap,
             preconditioner: &s.preconditioner,
             far_field_reason: far.reason,
             theta: far.theta,
@@ -210,6 +216,11 @@ pub struct RunSummary<'a> {
     pub max_overlap: f64,
     /// The most overlapping pairs at any accepted state.
     pub max_contact_pairs: u64,
+    /// Height of the no-slip floor, if the scene has one.
+    pub floor: Option<f64>,
+    /// Largest overlap of a sphere with the floor at any accepted state, as
+    /// a share of its radius.
+    pub max_floor_overlap: f64,
     /// Trees built after the first: a tree serves the steps while its
     /// refit meets the asked accuracy (0 with exact sums).
     pub trees_rebuilt: u64,
@@ -274,6 +285,8 @@ impl<'a> RunSummary<'a> {
             gmres_max_iterations: progress.work.gmres_max_iterations,
             max_overlap: progress.work.max_overlap,
             max_contact_pairs: progress.work.max_contact_pairs,
+            floor: scene.particles.domain.floor(),
+            max_floor_overlap: progress.work.max_floor_overlap,
             trees_rebuilt: progress.work.trees_rebuilt,
             contact_stiffness: scene.physics.stiffness,
             wall_seconds,

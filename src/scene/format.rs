@@ -23,6 +23,15 @@ pub struct RawScene {
     pub cloud: Vec<Spanned<RawCloud>>,
     #[serde(default)]
     pub from_file: Vec<Spanned<RawFromFile>>,
+    pub domain: Option<RawDomain>,
+}
+
+/// `[domain]`: the fluid's boundaries.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawDomain {
+    /// Height of a no-slip floor below every sphere.
+    pub floor: Option<Spanned<f64>>,
 }
 
 /// `[[from_file]]`: spheres read from a CSV file.

@@ -2,13 +2,14 @@
 //! overlap check, each failure naming the file, line and key.
 
 use super::error::{SceneError, Source};
-use super::format::{Inertia, RawCloud, RawFromFile, RawLattice, RawScene, Vec3};
+use super::format::{FarField, Inertia, RawCloud, RawFromFile, RawLattice, RawScene, Vec3};
 use super::from_file;
 use super::generate;
 use super::{
     DEFAULT_RUN_TOLERANCE, DEFAULT_STIFFNESS, Fluid, Integrator, Physics, RunSettings, Scene,
     SolverSettings,
 };
+use crate::domain::Domain;
 use crate::neighbors::overlapping_pairs;
 use crate::particles::Particles;
 use std::ops::Range;
@@ -248,6 +249,11 @@ pub fn parse(src: Source<'_>) -> Result<Scene> {
     if !physics.allow_overlap {
         reject_overlaps(&c, &spheres)?;
     }
+    let domain = domain(&c, &raw, &solver)?;
+    if let Domain::Floor { z } = domain {
+        reject_below_floor(&c, &spheres, z, physics.allow_overlap)?;
+    }
+    spheres.particles.domain = domain;
     Ok(Scene {
         path: c.src.path.to_path_buf(),
         name: raw.name,
@@ -261,6 +267,74 @@ pub fn parse(src: Source<'_>) -> Result<Scene> {
         velocity: spheres.velocity,
         angular_velocity: spheres.angular_velocity,
     })
+}
+
+/// `[domain]`: unbounded, or a floor (whose image terms the tree does not
+/// carry yet, so `far_field = "tree"` is refused with one).
+fn domain(c: &Checker, raw: &RawScene, solver: &SolverSettings) -> Result<Domain> {
+    let Some(floor) = raw.domain.as_ref().and_then(|d| d.floor.as_ref()) else {
+        return Ok(Domain::Unbounded);
+    };
+    let z = c.finite(floor, "domain.floor")?;
+    if solver.far_field == FarField::Tree {
+        let span = raw
+            .solver
+            .as_ref()
+            .and_then(|s| s.far_field.as_ref())
+            .map_or(floor.span(), |f| f.span());
+        return Err(c.err(
+            span,
+            "solver.far_field",
+            "far_field = \"tree\" does not carry the floor's image terms yet: use \"exact\" or \
+             \"auto\" with [domain] floor",
+        ));
+    }
+    Ok(Domain::Floor { z })
+}
+
+/// With a floor, every sphere must lie above it: its lowest point at or
+/// above the plane (within [`TOUCH_TOLERANCE`] of its radius), or with
+/// `allow_overlap` at least its centre.
+fn reject_below_floor(
+    c: &Checker,
+    spheres: &Spheres,
+    floor: f64,
+    allow_overlap: bool,
+) -> Result<()> {
+    let p = &spheres.particles;
+    let below = |k: usize| {
+        let lowest = if allow_overlap {
+            0.0
+        } else {
+            p.radius[k] * (1.0 - TOUCH_TOLERANCE)
+        };
+        p.z[k] - floor < lowest
+    };
+    match (0..p.len()).find(|&k| below(k)) {
+        None => Ok(()),
+        Some(k) if allow_overlap => Err(sphere_error(
+            c,
+            spheres,
+            k,
+            format!(
+                "sphere {k}'s centre, at z = {}, is below the floor at z = {floor}: even with \
+                 allow_overlap a centre must be in the fluid",
+                p.z[k]
+            ),
+        )),
+        Some(k) => Err(sphere_error(
+            c,
+            spheres,
+            k,
+            format!(
+                "sphere {k} (centre z = {}, radius {}) reaches below the floor at z = {floor}: \
+                 raise it to z ≥ {}, or set [physics] allow_overlap = true",
+                p.z[k],
+                p.radius[k],
+                floor + p.radius[k]
+            ),
+        )),
+    }
 }
 
 fn fluid(c: &Checker, raw: &RawScene) -> Result<Fluid> {

@@ -1,0 +1,107 @@
+//! The floor's part of the direct sum (docs/MODEL.md §11): every source's
+//! image acts on every target, itself included, through the blocks of
+//! [`crate::kernel::wall`], evaluated on [`WIDTH`] sources at once with the
+//! same vector types as the free-space sum. Spheres that overlap the floor
+//! are damped on their rows and columns ([`crate::domain`]).
+
+use super::direct::{Accumulator, FAR_AWAY, LoadBlock};
+use crate::kernel::wall::{WallPair, wall_blocks};
+use crate::particles::Particles;
+use crate::simd::{Real, Vector, WIDTH};
+
+/// Horizontal positions, heights and squared radii of [`WIDTH`] sources.
+#[derive(Clone, Copy)]
+pub(super) struct WallSourceBlock {
+    x: [f64; WIDTH],
+    y: [f64; WIDTH],
+    h: [f64; WIDTH],
+    a2: [f64; WIDTH],
+}
+
+/// The sources of the floor's sum and the damping of every sphere.
+pub(super) struct WallSources {
+    pub(super) blocks: Vec<WallSourceBlock>,
+    /// Each sphere's height for its wall terms.
+    pub(super) heights: Vec<f64>,
+    /// Each sphere's damping: 1 unless it overlaps the floor.
+    pub(super) damping: Vec<f64>,
+}
+
+impl WallSources {
+    /// The floor's sources of `p`, or `None` in unbounded fluid.
+    pub(super) fn new(p: &Particles) -> Option<Self> {
+        let (heights, damping) = p.wall_heights()?;
+        // Padding: far away, unit height, no radius and (in the loads) no
+        // force, so its terms are exact zeros.
+        let padding = WallSourceBlock {
+            x: [FAR_AWAY; WIDTH],
+            y: [FAR_AWAY; WIDTH],
+            h: [1.0; WIDTH],
+            a2: [0.0; WIDTH],
+        };
+        let mut blocks = vec![padding; p.len().div_ceil(WIDTH)];
+        for j in 0..p.len() {
+            let (b, l) = (j / WIDTH, j % WIDTH);
+            blocks[b].x[l] = p.x[j];
+            blocks[b].y[l] = p.y[j];
+            blocks[b].h[l] = heights[j];
+            blocks[b].a2[l] = p.radius[j] * p.radius[j];
+        }
+        Some(Self {
+            blocks,
+            heights,
+            damping,
+        })
+    }
+}
+
+/// A target of the floor's sum in every lane.
+#[derive(Clone, Copy)]
+pub(super) struct WallTarget<V> {
+    x: V,
+    y: V,
+    h: V,
+    a2: V,
+}
+
+impl<V: Real> WallTarget<V> {
+    /// Sphere `i` of `p` at its wall height `h`.
+    #[inline(always)]
+    pub(super) fn of(p: &Particles, i: usize, h: f64) -> Self {
+        Self {
+            x: V::splat(p.x[i]),
+            y: V::splat(p.y[i]),
+            h: V::splat(h),
+            a2: V::splat(p.radius[i] * p.radius[i]),
+        }
+    }
+}
+
+/// Adds the floor's terms of every source to one target.
+#[inline(always)]
+pub(super) fn accumulate_wall<V: Vector, const ROTATION: bool>(
+    sources: &[WallSourceBlock],
+    loads: &[LoadBlock],
+    target: &WallTarget<V>,
+    acc: &mut Accumulator<V>,
+) {
+    for (s, load) in sources.iter().zip(loads) {
+        let g = WallPair {
+            rx: target.x - V::load(&s.x),
+            ry: target.y - V::load(&s.y),
+            hi: target.h,
+            hj: V::load(&s.h),
+            ai2: target.a2,
+            aj2: V::load(&s.a2),
+        };
+        let b = wall_blocks::<V, ROTATION>(&g);
+        let f = load.f.each_ref().map(V::load);
+        b.tt.add_to(g.rx, g.ry, f, &mut acc.u);
+        if ROTATION {
+            let t = load.t.each_ref().map(V::load);
+            b.tr.add_to(g.rx, g.ry, t, &mut acc.u);
+            b.rt.add_to(g.rx, g.ry, f, &mut acc.w);
+            b.rr.add_to(g.rx, g.ry, t, &mut acc.w);
+        }
+    }
+}
