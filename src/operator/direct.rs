@@ -60,7 +60,7 @@ pub struct DirectMobility {
     /// Pairs closer than contact, which the vector loop masks out.
     overlaps: OverlapLists,
     /// Above a floor, the sources of its image terms.
-    wall: Option<WallSources>,
+    wall: Option<Box<WallSources>>,
     /// Forces and torques repacked from the input vector on every product,
     /// kept here so that a product allocates nothing.
     loads: Mutex<Vec<LoadBlock>>,

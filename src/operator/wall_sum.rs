@@ -29,7 +29,7 @@ pub(super) struct WallSources {
 
 impl WallSources {
     /// The floor's sources of `p`, or `None` in unbounded fluid.
-    pub(super) fn new(p: &Particles) -> Option<Self> {
+    pub(super) fn new(p: &Particles) -> Option<Box<Self>> {
         let (heights, damping) = p.wall_heights()?;
         // Padding: far away, unit height, no radius and (in the loads) no
         // force, so its terms are exact zeros.
@@ -40,18 +40,18 @@ impl WallSources {
             a2: [0.0; WIDTH],
         };
         let mut blocks = vec![padding; p.len().div_ceil(WIDTH)];
-        for j in 0..p.len() {
+        for (j, &h) in heights.iter().enumerate() {
             let (b, l) = (j / WIDTH, j % WIDTH);
             blocks[b].x[l] = p.x[j];
             blocks[b].y[l] = p.y[j];
-            blocks[b].h[l] = heights[j];
+            blocks[b].h[l] = h;
             blocks[b].a2[l] = p.radius[j] * p.radius[j];
         }
-        Some(Self {
+        Some(Box::new(Self {
             blocks,
             heights,
             damping,
-        })
+        }))
     }
 }
 
