@@ -14,7 +14,12 @@
 
 mod common;
 
+use nalgebra::DMatrix;
+use sediment::Particles;
+use sediment::domain::Domain;
 use sediment::kernel::wall::{WallPair, wall_blocks};
+use sediment::operator::{Blocks, DenseMobility, DirectMobility};
+use sediment::solver::LinearOperator;
 
 /// Blake's image tensor in scene units (1/(8πμ) = 3/4), floor at z = 0:
 /// the velocity at `x` from a unit force at `y` is
@@ -179,9 +184,12 @@ fn blake_image_cancels_the_stokeslet_on_the_floor() {
 /// radii, spheres apart, overlapping each other and nested, against the
 /// quadrature. The quadrature converges geometrically with the distance
 /// of each sphere from the other's image (here ≥ 0.6 of the larger
-/// radius); 48 nodes in cos θ reach its round-off, ~1e-13 of the block.
-/// The tolerance, 1e-11 of the largest entry of the block set, is the
-/// accuracy docs/MODEL.md §11 asks of an implementation.
+/// radius): measured, the worst entry over these cases differs from the
+/// kernel by 5e-13 of the largest entry with 24 nodes in cos θ, and by
+/// 0.5–4e-12 with 32–48 (the round-off of summing ~10⁶–10⁷ terms). The
+/// tolerance, 1e-11 of the largest entry, is the accuracy docs/MODEL.md
+/// §11 asks of an implementation; a coefficient off by 1% fails it by
+/// orders of magnitude.
 #[test]
 fn every_block_matches_surface_quadrature_of_blakes_tensor() {
     let cases: [([f64; 3], f64, [f64; 3], f64); 7] = [
@@ -199,7 +207,7 @@ fn every_block_matches_surface_quadrature_of_blakes_tensor() {
         ([0.1, 0.0, 3.0], 0.4, [0.0, 0.2, 3.1], 1.5),
     ];
     for (xi, ai, xj, aj) in cases {
-        let exact = quadrature_blocks(xi, ai, xj, aj, 48);
+        let exact = quadrature_blocks(xi, ai, xj, aj, 24);
         let kernel = kernel_blocks(xi, ai, xj, aj);
         let scale = exact
             .iter()
@@ -217,5 +225,126 @@ fn every_block_matches_surface_quadrature_of_blakes_tensor() {
                 }
             }
         }
+    }
+}
+
+/// `n` spheres of radii in [0.4, 1.8] above a floor at `floor`, centres in
+/// a box of side `side` with every lowest point at least `clearance` above
+/// the floor: at small sides they overlap and nest each other freely.
+fn spheres_above_floor(seed: u64, n: usize, side: f64, floor: f64, clearance: f64) -> Particles {
+    let mut r = common::rng(seed);
+    Particles::from_spheres((0..n).map(|_| {
+        let a = common::uniform(&mut r, 0.4, 1.8);
+        let x = common::uniform(&mut r, 0.0, side);
+        let y = common::uniform(&mut r, 0.0, side);
+        let z = floor + a + clearance + common::uniform(&mut r, 0.0, side);
+        ([x, y, z], a)
+    }))
+    .in_domain(Domain::Floor { z: floor })
+}
+
+/// A monolayer of touching unit spheres resting on the floor (h = a), the
+/// hard case of issue 16: `side × side` on a square lattice of spacing 2.
+fn monolayer(side: usize) -> Particles {
+    Particles::from_spheres(
+        (0..side * side).map(|k| ([2.0 * (k % side) as f64, 2.0 * (k / side) as f64, 1.0], 1.0)),
+    )
+    .in_domain(Domain::Floor { z: 0.0 })
+}
+
+fn dense_matrix(p: &Particles, blocks: Blocks) -> DMatrix<f64> {
+    let m = DenseMobility::assemble(p, blocks);
+    DMatrix::from_fn(m.dim(), m.dim(), |r, c| m.get(r, c))
+}
+
+/// The grand mobility with a floor is symmetric and positive definite for
+/// every configuration with all spheres in the fluid, spheres overlapping
+/// and nesting each other included (docs/MODEL.md §11), and for a
+/// monolayer touching the floor. Symmetry: the two triangles are computed
+/// by the same formulas with the roles exchanged, a few roundings apart
+/// (1e-14 of the largest entry). Definiteness: Cholesky succeeds and the
+/// smallest eigenvalue is positive, beyond its rounding (1e-12 of the
+/// largest).
+#[test]
+fn grand_mobility_with_a_floor_is_symmetric_positive_definite() {
+    let configurations = [
+        spheres_above_floor(1, 40, 12.0, 0.0, 0.0),
+        spheres_above_floor(2, 60, 5.0, -3.0, 0.0),
+        spheres_above_floor(3, 30, 30.0, 2.0, 0.5),
+        monolayer(6),
+    ];
+    for (k, p) in configurations.iter().enumerate() {
+        for blocks in [Blocks::Translation, Blocks::TranslationRotation] {
+            let m = dense_matrix(p, blocks);
+            let largest = m.amax();
+            let asymmetry = (&m - m.transpose()).amax();
+            assert!(asymmetry <= 1e-14 * largest, "case {k} {blocks:?}: asymmetry {asymmetry:e}");
+            let eigen = m.clone().symmetric_eigenvalues();
+            let smallest = eigen.min();
+            assert!(
+                smallest > 1e-12 * largest && m.cholesky().is_some(),
+                "case {k} {blocks:?}: smallest eigenvalue {smallest:e} of {largest:e}"
+            );
+        }
+    }
+    let overlaps = sediment::neighbors::overlapping_pairs(&configurations[1], 1.0).len();
+    assert!(overlaps > 30, "case 1 should overlap: {overlaps} pairs");
+}
+
+/// `p` with its first `count` spheres lowered into the floor by 30% of
+/// their radius.
+fn sunk(mut p: Particles, count: usize) -> Particles {
+    let floor = p.domain.floor().expect("a floor");
+    for k in 0..count {
+        p.z[k] = floor + 0.7 * p.radius[k];
+    }
+    p
+}
+
+fn relative_difference(a: &[f64], b: &[f64]) -> f64 {
+    let diff: Vec<f64> = a.iter().zip(b).map(|(x, y)| x - y).collect();
+    sediment::solver::norm(&diff) / sediment::solver::norm(b)
+}
+
+/// The direct sum's vectorised image terms against the dense matrix,
+/// translation and rotation, spheres apart, overlapping each other, and
+/// overlapping the floor (damped: docs/MODEL.md §11). The two add the same
+/// terms in different orders, N terms of relative rounding ~1e-16 each:
+/// 1e-12 as for free space (tests/operator_consistency.rs).
+#[test]
+fn direct_sum_with_a_floor_matches_the_dense_matrix() {
+    let cases = [
+        spheres_above_floor(4, 300, 40.0, 0.0, 0.0),
+        spheres_above_floor(5, 80, 6.0, 1.0, 0.0),
+        sunk(spheres_above_floor(6, 50, 10.0, 0.0, 0.0), 5),
+        monolayer(5),
+    ];
+    let damped = cases[2].wall_heights().expect("floor").1;
+    assert!(damped.iter().any(|&d| d < 1.0), "case 2 should overlap the floor");
+    for (k, p) in cases.iter().enumerate() {
+        for blocks in [Blocks::Translation, Blocks::TranslationRotation] {
+            let dense = DenseMobility::assemble(p, blocks);
+            let direct = DirectMobility::new(p, blocks);
+            let x = common::random_vector(7 + k as u64, direct.dim());
+            let (mut yd, mut yf) = (vec![0.0; x.len()], vec![0.0; x.len()]);
+            dense.apply(&x, &mut yd);
+            direct.apply(&x, &mut yf);
+            let diff = relative_difference(&yf, &yd);
+            assert!(diff < 1e-12, "case {k} {blocks:?}: {diff:e}");
+        }
+    }
+}
+
+/// Far from the floor the correction fades as 1/h (docs/MODEL.md §11):
+/// the floor's share of a sphere's settling speed at height h is 9/(8h)
+/// to O(h⁻³), and a far floor leaves a pair's velocities to within that.
+#[test]
+fn a_distant_floor_fades_like_one_over_the_height() {
+    for h in [50.0, 200.0, 1000.0] {
+        let p = Particles::from_spheres([([0.0, 0.0, h], 1.0)]).in_domain(Domain::Floor { z: 0.0 });
+        let m = dense_matrix(&p, Blocks::Translation);
+        let share = 1.0 - m[(2, 2)];
+        let leading = 9.0 / (8.0 * h);
+        assert!((share - leading).abs() <= 0.6 / (h * h * h), "h = {h}: {share} vs {leading}");
     }
 }
