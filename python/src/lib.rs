@@ -9,6 +9,7 @@ use numpy::{AllowTypeChange, IntoPyArray, PyArray1, PyArray2, PyArrayLike1, PyAr
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyTuple};
+use sediment::domain::Domain;
 use sediment::error::Error;
 use sediment::operator::{Blocks, DenseMobility};
 use sediment::problem::{SolveStats, apply_mobility, solve_resistance};
@@ -115,6 +116,34 @@ fn method(name: &str) -> PyResult<Method> {
             "method",
             &format!("\"gmres\" or \"lu\", found {other:?}"),
         )),
+    }
+}
+
+/// `floor`: none (unbounded fluid), or a finite height below every sphere
+/// (centres `x`, radii `a`), with a far field that carries it.
+fn domain(floor: Option<f64>, x: &[f64], a: &[f64], far_field: &str) -> PyResult<Domain> {
+    let Some(z) = floor else {
+        return Ok(Domain::Unbounded);
+    };
+    if !z.is_finite() {
+        return Err(value_error("floor", &format!("a finite height, found {z}")));
+    }
+    if far_field == "tree" {
+        return Err(value_error(
+            "far_field",
+            "\"exact\" or \"auto\" with a floor: the tree does not carry its image terms yet",
+        ));
+    }
+    match (0..a.len()).find(|&k| x[3 * k + 2] - z < a[k]) {
+        Some(k) => Err(value_error(
+            "positions",
+            &format!(
+                "every sphere above floor={z}: sphere {k} (z = {}, radius {}) reaches below it",
+                x[3 * k + 2],
+                a[k]
+            ),
+        )),
+        None => Ok(Domain::Floor { z }),
     }
 }
 
@@ -255,11 +284,7 @@ impl Mobility {
             Some(r) => self::radii(r, n)?,
             None => vec![1.0; n],
         };
-        if floor.is_some() {
-            return Err(pyo3::exceptions::PyNotImplementedError::new_err(
-                "floor: a wall below the spheres is not modelled yet; use floor=None (unbounded fluid)",
-            ));
-        }
+        let domain = self::domain(floor, &x, &a, far_field)?;
         if let Some(t) = threads.filter(|t| !(1..=threads::MAX_THREADS).contains(t)) {
             return Err(value_error(
                 "threads",
@@ -277,7 +302,8 @@ impl Mobility {
         Ok(Self {
             particles: Particles::from_spheres(
                 (0..n).map(|k| ([x[3 * k], x[3 * k + 1], x[3 * k + 2]], a[k])),
-            ),
+            )
+            .in_domain(domain),
             blocks: Blocks::from_rotation(rotation),
             settings,
             threads,
@@ -366,7 +392,7 @@ impl Mobility {
 
     fn __repr__(&self) -> String {
         format!(
-            "Mobility({} spheres, rotation={}, far_field={:?}, accuracy={:e})",
+            "Mobility({} spheres, rotation={}, far_field={:?}, accuracy={:e}, floor={})",
             self.particles.len(),
             if self.blocks.rotation() {
                 "True"
@@ -374,7 +400,11 @@ impl Mobility {
                 "False"
             },
             format!("{:?}", self.settings.far_field).to_lowercase(),
-            self.settings.accuracy
+            self.settings.accuracy,
+            self.particles
+                .domain
+                .floor()
+                .map_or("None".to_owned(), |z| z.to_string())
         )
     }
 }
@@ -432,6 +462,9 @@ fn load_scene<'py>(py: Python<'py>, path: PathBuf) -> PyResult<Bound<'py, PyDict
     run.set_item("output_interval", scene.run.output_interval)?;
     run.set_item("tolerance", scene.run.tolerance)?;
     d.set_item("run", run)?;
+    let domain = PyDict::new(py);
+    domain.set_item("floor", scene.particles.domain.floor())?;
+    d.set_item("domain", domain)?;
     Ok(d)
 }
 

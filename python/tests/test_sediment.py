@@ -163,11 +163,44 @@ def test_forces_on_the_tree_meet_the_asked_accuracy():
         (lambda: sediment.Mobility([[0, 0, 0]], rotation=True).apply([[0, 0, 1]]), "T"),
         (lambda: sediment.Mobility([[0, 0, 0]]).solve([[0, 0, 1]], method="qr"), "method"),
         (lambda: sediment.Mobility([[0, 0, 0]]).solve([[0, 0, 1]], tolerance=0.0), "tolerance"),
+        (lambda: sediment.Mobility([[0, 0, 5]], floor=np.nan), "floor"),
+        (lambda: sediment.Mobility([[0, 0, 5], [0, 0, 0.5]], floor=0.0), "positions"),
+        (lambda: sediment.Mobility([[0, 0, 5]], floor=0.0, far_field="tree"), "far_field"),
     ],
 )
 def test_bad_input_raises_value_error_naming_the_argument(call, argument):
     with pytest.raises(ValueError, match=argument):
         call()
+
+
+def test_a_sphere_above_the_floor_settles_at_the_wall_corrected_speed():
+    # docs/MODEL.md §11: normal self mobility (1 − 9ξ/8 + ξ³/2 − ξ⁵/8)/a,
+    # ξ = a/h; a handful of roundings, so 1e-14.
+    for h in [1.0, 1.5, 4.0]:
+        m = sediment.Mobility([[0.0, 0.0, h + 2.0]], floor=2.0)
+        xi = 1.0 / h
+        expected = 1 - 9 * xi / 8 + xi**3 / 2 - xi**5 / 8
+        U = m.apply([[0.0, 0.0, 1.0]])
+        assert abs(U[0, 2] - expected) < 1e-14
+        assert abs(U[0, 0]) < 1e-15
+
+
+def test_the_floor_mobility_is_symmetric_and_apply_equals_dense(cloud):
+    s = sediment.load_scene(cloud)
+    x, a = s["positions"], s["radii"]
+    assert s["domain"]["floor"] is None
+    floor = float((x[:, 2] - a).min()) - 0.5
+    m = sediment.Mobility(x, a, rotation=True, floor=floor)
+    assert "floor=" in repr(m)
+    M = m.dense()
+    assert np.abs(M - M.T).max() <= 1e-14 * np.abs(M).max()
+    assert np.linalg.eigvalsh(M).min() > 0
+    rng = np.random.default_rng(3)
+    F, T = rng.standard_normal(x.shape), rng.standard_normal(x.shape)
+    U, W = m.apply(F, T)
+    dense = M @ np.concatenate([F.ravel(), T.ravel()])
+    assert relative(np.concatenate([U.ravel(), W.ravel()]), dense) < 1e-12
+    assert m.info["far_field"] == "exact"
 
 
 def test_gmres_short_of_its_tolerance_raises_with_the_residual(cloud):

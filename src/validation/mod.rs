@@ -3,6 +3,7 @@
 
 pub mod cloud;
 pub mod cloud_start;
+pub mod floor;
 pub mod clusters;
 pub mod hard_cases;
 pub mod twin_multipole;
