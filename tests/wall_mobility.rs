@@ -278,7 +278,10 @@ fn grand_mobility_with_a_floor_is_symmetric_positive_definite() {
             let m = dense_matrix(p, blocks);
             let largest = m.amax();
             let asymmetry = (&m - m.transpose()).amax();
-            assert!(asymmetry <= 1e-14 * largest, "case {k} {blocks:?}: asymmetry {asymmetry:e}");
+            assert!(
+                asymmetry <= 1e-14 * largest,
+                "case {k} {blocks:?}: asymmetry {asymmetry:e}"
+            );
             let eigen = m.clone().symmetric_eigenvalues();
             let smallest = eigen.min();
             assert!(
@@ -320,7 +323,10 @@ fn direct_sum_with_a_floor_matches_the_dense_matrix() {
         monolayer(5),
     ];
     let damped = cases[2].wall_heights().expect("floor").1;
-    assert!(damped.iter().any(|&d| d < 1.0), "case 2 should overlap the floor");
+    assert!(
+        damped.iter().any(|&d| d < 1.0),
+        "case 2 should overlap the floor"
+    );
     for (k, p) in cases.iter().enumerate() {
         for blocks in [Blocks::Translation, Blocks::TranslationRotation] {
             let dense = DenseMobility::assemble(p, blocks);
@@ -345,6 +351,9 @@ fn a_distant_floor_fades_like_one_over_the_height() {
         let m = dense_matrix(&p, Blocks::Translation);
         let share = 1.0 - m[(2, 2)];
         let leading = 9.0 / (8.0 * h);
-        assert!((share - leading).abs() <= 0.6 / (h * h * h), "h = {h}: {share} vs {leading}");
+        assert!(
+            (share - leading).abs() <= 0.6 / (h * h * h),
+            "h = {h}: {share} vs {leading}"
+        );
     }
 }

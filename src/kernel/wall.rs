@@ -115,6 +115,9 @@ impl<T: Real> Powers<T> {
     }
 }
 
+/// A constant in every lane. Inlined (as is everything here) so that the
+/// vector code sees it inside its target-feature context.
+#[inline(always)]
 fn c<T: Real>(x: f64) -> T {
     T::splat(x)
 }
@@ -149,19 +152,8 @@ fn translation<T: Real>(g: &WallPair<T>, p: &Powers<T>) -> Axisymmetric<T> {
         hz: c::<T>(0.75) * (g.hj - g.hi) * p3 - c::<T>(4.5) * h * hh_ij * p5,
         zh: c::<T>(0.75) * (g.hj - g.hi) * p3 + c::<T>(4.5) * h * hh_ij * p5,
     };
-    // (1/6) ∇²_target G^im with the source at height `s`.
-    let laplacian = |s: T| {
-        let hs = h * s;
-        Axisymmetric {
-            iso: c::<T>(-0.25) * p3 + c::<T>(1.5) * hs * p5,
-            zz: (c::<T>(0.75) * h2 - c::<T>(6.0) * hs) * p5 + c::<T>(7.5) * h2 * hs * p7,
-            hh: c::<T>(0.75) * p5 - c::<T>(7.5) * hs * p7,
-            hz: (c::<T>(0.75) * h - c::<T>(1.5) * s) * p5 + c::<T>(7.5) * h * hs * p7,
-            zh: (c::<T>(0.75) * h + c::<T>(1.5) * s) * p5 - c::<T>(7.5) * h * hs * p7,
-        }
-    };
-    let on_target = laplacian(g.hj);
-    let on_source = laplacian(g.hi);
+    let on_target = target_laplacian(p, g.hj);
+    let on_source = target_laplacian(p, g.hi);
     // (1/36) ∇ₓ²∇ᵧ² G^im.
     let k_hz = c::<T>(7.5) * h * p7 - c::<T>(17.5) * h * h2 * p9;
     let both = Axisymmetric {
@@ -180,6 +172,23 @@ fn translation<T: Real>(g: &WallPair<T>, p: &Powers<T>) -> Axisymmetric<T> {
         hh: point.hh + ai2 * on_target.hh + aj2 * on_source.hh + aij * both.hh,
         hz: point.hz + ai2 * on_target.hz - aj2 * on_source.zh + aij * both.hz,
         zh: point.zh + ai2 * on_target.zh - aj2 * on_source.hz + aij * both.zh,
+    }
+}
+
+/// `(1/6) ∇²_target G^im` with the source at height `s`: the coefficient
+/// of the target's squared radius in the translation block.
+#[inline(always)]
+fn target_laplacian<T: Real>(p: &Powers<T>, s: T) -> Axisymmetric<T> {
+    let Powers {
+        p3, p5, p7, h, h2, ..
+    } = *p;
+    let hs = h * s;
+    Axisymmetric {
+        iso: c::<T>(-0.25) * p3 + c::<T>(1.5) * hs * p5,
+        zz: (c::<T>(0.75) * h2 - c::<T>(6.0) * hs) * p5 + c::<T>(7.5) * h2 * hs * p7,
+        hh: c::<T>(0.75) * p5 - c::<T>(7.5) * hs * p7,
+        hz: (c::<T>(0.75) * h - c::<T>(1.5) * s) * p5 + c::<T>(7.5) * h * hs * p7,
+        zh: (c::<T>(0.75) * h + c::<T>(1.5) * s) * p5 - c::<T>(7.5) * h * hs * p7,
     }
 }
 

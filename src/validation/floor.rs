@@ -21,7 +21,10 @@ use crate::particles::Particles;
 /// Terms fall as e^{−(2n+1)α}: the sum stops at (2n+1)α > 40, where they
 /// are below 1e-17 relative (20/α terms, 2·10⁴ at a gap of 10⁻⁶ a).
 pub fn brenner_normal_mobility(h_over_a: f64) -> f64 {
-    assert!(h_over_a > 1.0, "the sphere must not touch the wall (h/a = {h_over_a})");
+    assert!(
+        h_over_a > 1.0,
+        "the sphere must not touch the wall (h/a = {h_over_a})"
+    );
     let alpha = h_over_a.acosh();
     let mut sum = 0.0;
     let mut n = 1.0f64;
@@ -43,8 +46,8 @@ pub fn brenner_normal_mobility(h_over_a: f64) -> f64 {
 /// RPY–Blake self terms agree with both through ξ³.
 pub fn far_series(xi: f64) -> (f64, f64) {
     let normal = 1.0 - 9.0 * xi / 8.0 + xi.powi(3) / 2.0;
-    let parallel = 1.0 - 9.0 * xi / 16.0 + xi.powi(3) / 8.0 - 45.0 * xi.powi(4) / 256.0
-        - xi.powi(5) / 16.0;
+    let parallel =
+        1.0 - 9.0 * xi / 16.0 + xi.powi(3) / 8.0 - 45.0 * xi.powi(4) / 256.0 - xi.powi(5) / 16.0;
     (normal, parallel)
 }
 
@@ -111,7 +114,10 @@ mod tests {
         for (h, excess) in [(1.543, 0.19), (2.0, 0.054), (3.7622, 0.0034)] {
             let (normal, _) = model_mobilities(h, 1.0);
             let measured = normal / brenner_normal_mobility(h) - 1.0;
-            assert!((measured - excess).abs() < 0.05 * excess, "h/a = {h}: {measured}");
+            assert!(
+                (measured - excess).abs() < 0.05 * excess,
+                "h/a = {h}: {measured}"
+            );
         }
     }
 

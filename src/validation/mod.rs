@@ -3,8 +3,8 @@
 
 pub mod cloud;
 pub mod cloud_start;
-pub mod floor;
 pub mod clusters;
+pub mod floor;
 pub mod hard_cases;
 pub mod twin_multipole;
 
