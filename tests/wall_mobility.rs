@@ -357,3 +357,47 @@ fn a_distant_floor_fades_like_one_over_the_height() {
         );
     }
 }
+
+/// scenarios/floor_sphere_approach.toml, run by the integrator, against the
+/// model's exact approach (t = ∫ dh/μ⊥): each step errs by at most its
+/// tolerance 1e-6, and the ~60 steps to contact by at most ~6e-5 together;
+/// 1e-4 bounds it. The sphere then rests on the floor, overlapping it by its
+/// weight over the spring, 1/k = 1e-3 of its radius.
+#[test]
+fn a_sphere_settling_onto_the_floor_follows_the_exact_approach() {
+    let text = include_str!("../scenarios/floor_sphere_approach.toml");
+    let scene = sediment::scene::Scene::parse(text, std::path::Path::new("approach.toml")).unwrap();
+    let frames = sediment::validation::floor::approach_against_exact(&scene).unwrap();
+    assert!(frames.len() >= 8, "only {} frames before contact", frames.len());
+    for (t, run, exact) in &frames {
+        assert!((run - exact).abs() < 1e-4, "t = {t}: run {run}, exact {exact}");
+    }
+    let rest = sediment::validation::trajectories(&scene).unwrap();
+    let last = rest.last().unwrap()[0].1[2];
+    assert!((last - (1.0 - 1e-3)).abs() < 1e-5, "at rest h = {last}");
+}
+
+/// The hard case of a monolayer of touching spheres resting on the floor
+/// (scenarios/floor_monolayer.toml, 100 spheres sliding along x): GMRES
+/// reaches its 1e-10 tolerance on the resistance problem and gives dense
+/// LU's forces and torques. The layer's grand mobility has eigenvalues from
+/// the wall-hindered self terms (~0.1) to the collective mode (~10), so a
+/// residual of 1e-10 leaves the forces within κ·1e-10 ≲ 1e-7 of LU's.
+#[test]
+fn a_monolayer_on_the_floor_resists_by_gmres_as_by_lu() {
+    use sediment::problem::{Problem, SolveOptions, solve};
+    use sediment::settings::Method;
+    let path = std::path::Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/scenarios/floor_monolayer.toml"
+    ));
+    let scene = sediment::scene::Scene::load(path).unwrap();
+    let mut options = SolveOptions::from_scene(&scene);
+    options.problem = Problem::Resistance;
+    let gmres = solve(&scene, &options).unwrap();
+    assert!(gmres.stats.residual <= 1e-10, "residual {}", gmres.stats.residual);
+    options.solver.method = Method::Lu;
+    let lu = solve(&scene, &options).unwrap();
+    let diff = relative_difference(&gmres.loads, &lu.loads);
+    assert!(diff < 1e-7, "GMRES against LU: {diff:e}");
+}

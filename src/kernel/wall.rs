@@ -130,11 +130,26 @@ fn c<T: Real>(x: f64) -> T {
 /// ```
 ///
 /// where `∇ᵧ²G^im(x_i, x_j) = [∇ₓ²G^im(x_j, x_i)]ᵀ` (Blake's tensor is
-/// reciprocal), the transpose of the target Laplacian with the roles of
-/// the spheres exchanged.
+/// reciprocal): the target Laplacian with the roles of the spheres
+/// exchanged, transposed. With `p_k = ρ^{−k}`, the target Laplacian with
+/// the source at height `s`, `(1/6)∇ₓ²G^im`, is
+///
+/// ```text
+/// iso = −p₃/4 + 3Hs p₅/2,              hh = 3p₅/4 − 15Hs p₇/2,
+/// zz  = (3H²/4 − 6Hs) p₅ + 15H³s p₇/2,
+/// hz  = (3H/4 − 3s/2) p₅ + 15H²s p₇/2,  zh = (3H/4 + 3s/2) p₅ − 15H²s p₇/2;
+/// ```
+///
+/// the point-force image `iso = −3p₁/4 − 3h_ih_j p₃/2`,
+/// `zz = (3h_ih_j − 3H²/4) p₃ − 9H²h_ih_j p₅/2`, `hh = −3p₃/4 + 9h_ih_j p₅/2`,
+/// `hz, zh = 3(h_j − h_i) p₃/4 ∓ 9Hh_ih_j p₅/2`; and the product of both
+/// Laplacians `iso = p₅/2 − 5H²p₇/2`, `zz = −2p₅ + 35H²p₇/2 − 35H⁴p₉/2`,
+/// `hh = −5p₇/2 + 35H²p₉/2`, `hz = −zh = 15Hp₇/2 − 35H³p₉/2`. Summed with
+/// the radii they depend on the pair only through `h_ih_j`, `h_j − h_i`,
+/// `a_i² ± a_j²`, `a_i²a_j²` and `Q = a_i²h_j + a_j²h_i`, which is how they
+/// are evaluated here (the fewest operations per pair).
 #[inline(always)]
 fn translation<T: Real>(g: &WallPair<T>, p: &Powers<T>) -> Axisymmetric<T> {
-    let hh_ij = g.hi * g.hj;
     let Powers {
         p1,
         p3,
@@ -144,51 +159,35 @@ fn translation<T: Real>(g: &WallPair<T>, p: &Powers<T>) -> Axisymmetric<T> {
         h,
         h2,
     } = *p;
-    // G^im: the point force's image (Blake 1971).
-    let point = Axisymmetric {
-        iso: c::<T>(-0.75) * p1 - c::<T>(1.5) * hh_ij * p3,
-        zz: (c::<T>(3.0) * hh_ij - c::<T>(0.75) * h2) * p3 - c::<T>(4.5) * h2 * hh_ij * p5,
-        hh: c::<T>(-0.75) * p3 + c::<T>(4.5) * hh_ij * p5,
-        hz: c::<T>(0.75) * (g.hj - g.hi) * p3 - c::<T>(4.5) * h * hh_ij * p5,
-        zh: c::<T>(0.75) * (g.hj - g.hi) * p3 + c::<T>(4.5) * h * hh_ij * p5,
-    };
-    let on_target = target_laplacian(p, g.hj);
-    let on_source = target_laplacian(p, g.hi);
-    // (1/36) ∇ₓ²∇ᵧ² G^im.
-    let k_hz = c::<T>(7.5) * h * p7 - c::<T>(17.5) * h * h2 * p9;
-    let both = Axisymmetric {
-        iso: c::<T>(0.5) * p5 - c::<T>(2.5) * h2 * p7,
-        zz: c::<T>(-2.0) * p5 + c::<T>(17.5) * h2 * p7 - c::<T>(17.5) * h2 * h2 * p9,
-        hh: c::<T>(-2.5) * p7 + c::<T>(17.5) * h2 * p9,
-        hz: k_hz,
-        zh: -k_hz,
-    };
-    let (ai2, aj2, aij) = (g.ai2, g.aj2, g.ai2 * g.aj2);
-    // The source's Laplacian enters transposed, with r_h reversed:
-    // (hz, zh) → (−zh, −hz).
+    let hh = g.hi * g.hj;
+    let sum = g.ai2 + g.aj2;
+    let difference = g.ai2 - g.aj2;
+    let k = g.ai2 * g.aj2;
+    let q = g.ai2.mul_add(g.hj, g.aj2 * g.hi);
+    let hq = h * q;
+    let hk = h * k;
+    let h2k = h2 * k;
+    // hz and zh share `even` and differ in the sign of `odd`.
+    let even = c::<T>(0.75) * ((g.hj - g.hi) * p3 + h * difference * p5);
+    let odd = p5 * (c::<T>(4.5) * h * hh + c::<T>(1.5) * q)
+        - p7 * c::<T>(7.5) * (h * hq + hk)
+        + p9 * c::<T>(17.5) * h * h2k;
     Axisymmetric {
-        iso: point.iso + ai2 * on_target.iso + aj2 * on_source.iso + aij * both.iso,
-        zz: point.zz + ai2 * on_target.zz + aj2 * on_source.zz + aij * both.zz,
-        hh: point.hh + ai2 * on_target.hh + aj2 * on_source.hh + aij * both.hh,
-        hz: point.hz + ai2 * on_target.hz - aj2 * on_source.zh + aij * both.hz,
-        zh: point.zh + ai2 * on_target.zh - aj2 * on_source.hz + aij * both.zh,
-    }
-}
-
-/// `(1/6) ∇²_target G^im` with the source at height `s`: the coefficient
-/// of the target's squared radius in the translation block.
-#[inline(always)]
-fn target_laplacian<T: Real>(p: &Powers<T>, s: T) -> Axisymmetric<T> {
-    let Powers {
-        p3, p5, p7, h, h2, ..
-    } = *p;
-    let hs = h * s;
-    Axisymmetric {
-        iso: c::<T>(-0.25) * p3 + c::<T>(1.5) * hs * p5,
-        zz: (c::<T>(0.75) * h2 - c::<T>(6.0) * hs) * p5 + c::<T>(7.5) * h2 * hs * p7,
-        hh: c::<T>(0.75) * p5 - c::<T>(7.5) * hs * p7,
-        hz: (c::<T>(0.75) * h - c::<T>(1.5) * s) * p5 + c::<T>(7.5) * h * hs * p7,
-        zh: (c::<T>(0.75) * h + c::<T>(1.5) * s) * p5 - c::<T>(7.5) * h * hs * p7,
+        iso: c::<T>(-0.75) * p1 - p3 * (c::<T>(1.5) * hh + c::<T>(0.25) * sum)
+            + p5 * (c::<T>(1.5) * hq + c::<T>(0.5) * k)
+            - p7 * c::<T>(2.5) * h2k,
+        zz: p3 * (c::<T>(3.0) * hh - c::<T>(0.75) * h2)
+            + p5 * (h2 * (c::<T>(0.75) * sum - c::<T>(4.5) * hh)
+                - c::<T>(6.0) * hq
+                - c::<T>(2.0) * k)
+            + p7 * (c::<T>(7.5) * h2 * hq + c::<T>(17.5) * h2k)
+            - p9 * c::<T>(17.5) * h2 * h2k,
+        hh: c::<T>(-0.75) * p3
+            + p5 * (c::<T>(4.5) * hh + c::<T>(0.75) * sum)
+            - p7 * (c::<T>(7.5) * hq + c::<T>(2.5) * k)
+            + p9 * c::<T>(17.5) * h2k,
+        hz: even - odd,
+        zh: even + odd,
     }
 }
 

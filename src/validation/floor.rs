@@ -2,9 +2,14 @@
 //! floor"): the exact solutions the RPY–Blake model is measured against,
 //! and the model's own single-sphere mobilities and approach.
 
+use super::trajectories;
 use crate::domain::Domain;
+use crate::error::Error;
 use crate::operator::{Blocks, DenseMobility};
 use crate::particles::Particles;
+use crate::problem::{SolveOptions, solve};
+use crate::scene::Scene;
+use std::path::Path;
 
 /// The exact mobility of a sphere moving normal to a no-slip plane (force
 /// along the normal, torque-free by symmetry), centre at `h_over_a` radii,
@@ -93,6 +98,70 @@ pub fn model_approach_time(from: f64, to: f64) -> f64 {
         .sum()
 }
 
+/// The height at which a unit sphere released at `from` under its unit
+/// weight is at time `t` in the model, inverting [`model_approach_time`] by
+/// bisection (to 1e-12); `None` once it has reached `h = 1`.
+pub fn model_approach_height(from: f64, t: f64) -> Option<f64> {
+    if t >= model_approach_time(from, 1.0) {
+        return None;
+    }
+    let (mut lo, mut hi) = (1.0, from);
+    while hi - lo > 1e-12 {
+        let mid = 0.5 * (lo + hi);
+        if model_approach_time(from, mid) > t {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    Some(0.5 * (lo + hi))
+}
+
+/// A unit sphere's run onto the floor against the model's exact approach:
+/// `(t, h run, h exact)` for every frame before it touches.
+pub fn approach_against_exact(scene: &Scene) -> Result<Vec<(f64, f64, f64)>, Error> {
+    let floor = scene
+        .particles
+        .domain
+        .floor()
+        .ok_or_else(|| Error::InvalidArgument {
+            name: "scene".into(),
+            expected: "a scene with a floor".into(),
+            found: "unbounded fluid".into(),
+        })?;
+    let from = scene.particles.z[0] - floor;
+    Ok(trajectories(scene)?
+        .iter()
+        .filter_map(|frame| {
+            let (t, x) = frame[0];
+            model_approach_height(from, t).map(|exact| (t, x[2] - floor, exact))
+        })
+        .collect())
+}
+
+/// Angular velocity ω_y of the left sphere of a pair of unit spheres side by
+/// side at centre distance `l`, both at height `h` above the floor (or in
+/// unbounded fluid with `h = None`), settling under their weights: free,
+/// the pair turns as its fig.-9 sense (ω_y > 0 for the left sphere); near
+/// the floor the image terms reverse it (docs/VALIDATION.md, "The floor").
+/// Returns `(ω_y, v_x)` of the left sphere.
+pub fn side_by_side_near_floor(l: f64, h: Option<f64>) -> Result<(f64, f64), Error> {
+    let z = h.unwrap_or(0.0);
+    let domain = h.map_or(String::new(), |_| "[domain]\nfloor = 0.0\n".to_owned());
+    let text = format!(
+        "[physics]\nrotation = true\n{domain}[[particle]]\nposition = [{}, 0.0, {z}]\n\
+         [[particle]]\nposition = [{}, 0.0, {z}]\n",
+        -l / 2.0,
+        l / 2.0
+    );
+    let scene = Scene::parse(&text, Path::new("pair_near_floor.toml"))?;
+    let mut options = SolveOptions::from_scene(&scene);
+    options.rotation = true;
+    let solution = solve(&scene, &options)?;
+    let n = scene.len();
+    Ok((solution.velocities[3 * n + 1], solution.velocities[0]))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -124,6 +193,18 @@ mod tests {
     /// The approach time against its expansion far from the floor,
     /// `1/μ⊥ = 1 + 9ξ/8 + 81ξ²/64 + O(ξ³)`: from h = 1000 to 900 it is
     /// 100 + 9/8 ln(10/9) + 81/64 (1/900 − 1/1000), to O(ξ³·100) = 1e-7.
+    /// The side-by-side pair at h = 2, distance 6: the floor reverses the
+    /// sense the pair turns in (a sign check of the couplings).
+    #[test]
+    fn the_floor_reverses_the_pair_s_rotation_at_height_two() {
+        let (free, _) = side_by_side_near_floor(6.0, None).unwrap();
+        let (near, spread) = side_by_side_near_floor(6.0, Some(2.0)).unwrap();
+        let (high, _) = side_by_side_near_floor(6.0, Some(50.0)).unwrap();
+        assert!(free > 0.0 && near < 0.0, "free {free}, near the floor {near}");
+        assert!(high > 0.0 && (high - free).abs() < 0.01 * free, "far above: {high}");
+        assert!(spread < 0.0, "the pair spreads apart near the floor: v_x = {spread}");
+    }
+
     #[test]
     fn approach_time_far_from_the_floor() {
         let t = model_approach_time(1000.0, 900.0);

@@ -1,6 +1,7 @@
 //! `sediment validate --out DIR`: the thesis's two-sphere and rotating-group
 //! results regenerated (docs/VALIDATION.md): CSV tables and SVG plots.
 
+mod floor;
 mod long_runs;
 mod plots;
 
@@ -53,6 +54,10 @@ pub struct ValidateArgs {
     /// Long runs: run nothing, tabulate the runs finished so far.
     #[arg(long)]
     tabulate: bool,
+    /// Instead: the floor's validation alone (a few minutes;
+    /// docs/VALIDATION.md, "The floor").
+    #[arg(long, conflicts_with = "long_runs")]
+    floor: bool,
 }
 
 /// Centre distances of the pair tables (thesis figs. 6–8, 10–11: l = 2 … 16).
@@ -113,6 +118,10 @@ pub fn run(args: ValidateArgs) -> Result<(), Error> {
             tabulate_only: args.tabulate,
         };
         return long_runs::long_runs(&ensembles, &args.out, args.threads);
+    }
+    if args.floor {
+        let (result, _) = with_threads(args.threads, || floor::validate_floor(&args.out))?;
+        return result.map(|()| show!("tables and plots in {}", args.out.display()));
     }
     let (result, _) = with_threads(args.threads, || validate(&args.out))?;
     result
@@ -332,6 +341,9 @@ fn validate(out: &Path) -> Result<(), Error> {
         );
     }
     write(&out.join("cloud_start.csv"), &csv)?;
+
+    // The floor (issue 16).
+    floor::validate_floor(out)?;
 
     let tilt = pairs
         .iter()
