@@ -319,6 +319,9 @@ fn start(
             false => None,
         },
     };
+    if let Some(vtk) = &files.vtk {
+        vtk.write_floor(&simulation.scene().particles)?;
+    }
     Ok((simulation.start(), files, 0.0))
 }
 

@@ -368,9 +368,16 @@ fn a_sphere_settling_onto_the_floor_follows_the_exact_approach() {
     let text = include_str!("../scenarios/floor_sphere_approach.toml");
     let scene = sediment::scene::Scene::parse(text, std::path::Path::new("approach.toml")).unwrap();
     let frames = sediment::validation::floor::approach_against_exact(&scene).unwrap();
-    assert!(frames.len() >= 8, "only {} frames before contact", frames.len());
+    assert!(
+        frames.len() >= 8,
+        "only {} frames before contact",
+        frames.len()
+    );
     for (t, run, exact) in &frames {
-        assert!((run - exact).abs() < 1e-4, "t = {t}: run {run}, exact {exact}");
+        assert!(
+            (run - exact).abs() < 1e-4,
+            "t = {t}: run {run}, exact {exact}"
+        );
     }
     let rest = sediment::validation::trajectories(&scene).unwrap();
     let last = rest.last().unwrap()[0].1[2];
@@ -395,7 +402,11 @@ fn a_monolayer_on_the_floor_resists_by_gmres_as_by_lu() {
     let mut options = SolveOptions::from_scene(&scene);
     options.problem = Problem::Resistance;
     let gmres = solve(&scene, &options).unwrap();
-    assert!(gmres.stats.residual <= 1e-10, "residual {}", gmres.stats.residual);
+    assert!(
+        gmres.stats.residual <= 1e-10,
+        "residual {}",
+        gmres.stats.residual
+    );
     options.solver.method = Method::Lu;
     let lu = solve(&scene, &options).unwrap();
     let diff = relative_difference(&gmres.loads, &lu.loads);

@@ -169,8 +169,7 @@ fn translation<T: Real>(g: &WallPair<T>, p: &Powers<T>) -> Axisymmetric<T> {
     let h2k = h2 * k;
     // hz and zh share `even` and differ in the sign of `odd`.
     let even = c::<T>(0.75) * ((g.hj - g.hi) * p3 + h * difference * p5);
-    let odd = p5 * (c::<T>(4.5) * h * hh + c::<T>(1.5) * q)
-        - p7 * c::<T>(7.5) * (h * hq + hk)
+    let odd = p5 * (c::<T>(4.5) * h * hh + c::<T>(1.5) * q) - p7 * c::<T>(7.5) * (h * hq + hk)
         + p9 * c::<T>(17.5) * h * h2k;
     Axisymmetric {
         iso: c::<T>(-0.75) * p1 - p3 * (c::<T>(1.5) * hh + c::<T>(0.25) * sum)
@@ -182,8 +181,7 @@ fn translation<T: Real>(g: &WallPair<T>, p: &Powers<T>) -> Axisymmetric<T> {
                 - c::<T>(2.0) * k)
             + p7 * (c::<T>(7.5) * h2 * hq + c::<T>(17.5) * h2k)
             - p9 * c::<T>(17.5) * h2 * h2k,
-        hh: c::<T>(-0.75) * p3
-            + p5 * (c::<T>(4.5) * hh + c::<T>(0.75) * sum)
+        hh: c::<T>(-0.75) * p3 + p5 * (c::<T>(4.5) * hh + c::<T>(0.75) * sum)
             - p7 * (c::<T>(7.5) * hq + c::<T>(2.5) * k)
             + p9 * c::<T>(17.5) * h2k,
         hz: even - odd,

@@ -6,6 +6,7 @@
 
 use crate::dynamics::simulation::Frame;
 use crate::error::Error;
+use crate::particles::Particles;
 use std::fs::{File, OpenOptions};
 use std::io::{Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
@@ -176,6 +177,10 @@ pub struct VtkSeries {
 /// The series index's file name inside `DIR/vtk`.
 pub const VTK_SERIES: &str = "frames.vtk.series";
 
+/// The floor's file name inside `DIR/vtk`, written beside the frames of a
+/// run above a floor.
+pub const VTK_FLOOR: &str = "floor.vtk";
+
 impl VtkSeries {
     /// Opens the series of the run in `run_dir`, keeping the entries of its
     /// first `frames` frames (those a resumed run has already written; 0
@@ -222,12 +227,41 @@ impl VtkSeries {
         for entry in entries.flatten() {
             let name = entry.file_name();
             let name = name.to_string_lossy();
-            let ours = name == VTK_SERIES || (name.starts_with("frame_") && name.ends_with(".vtk"));
+            let ours = name == VTK_SERIES
+                || name == VTK_FLOOR
+                || (name.starts_with("frame_") && name.ends_with(".vtk"));
             if ours {
                 std::fs::remove_file(entry.path()).map_err(Error::io(&entry.path()))?;
             }
         }
         Ok(())
+    }
+
+    /// Writes the floor of `particles`, if they have one, as a square
+    /// `DIR/vtk/floor.vtk` (one quad at the floor's height) under the
+    /// spheres: centred below their centroid, wide enough for a cloud
+    /// spreading to several times its horizontal extent.
+    pub fn write_floor(&self, particles: &Particles) -> Result<(), Error> {
+        let Some(z) = particles.domain.floor() else {
+            return Ok(());
+        };
+        let n = particles.len().max(1) as f64;
+        let cx = particles.x.iter().sum::<f64>() / n;
+        let cy = particles.y.iter().sum::<f64>() / n;
+        let extent = (0..particles.len())
+            .map(|k| (particles.x[k] - cx).abs().max((particles.y[k] - cy).abs()))
+            .fold(0.0, f64::max);
+        let half = 3.0 * extent + 10.0 * particles.max_radius();
+        let path = self.dir.join(VTK_FLOOR);
+        let mut text = format!(
+            "# vtk DataFile Version 3.0\nsediment floor at z = {z:?}\nASCII\nDATASET POLYDATA\n\
+             POINTS 4 double\n"
+        );
+        for (sx, sy) in [(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)] {
+            text += &format!("{:?} {:?} {z:?}\n", cx + sx * half, cy + sy * half);
+        }
+        text += "POLYGONS 1 5\n4 0 1 2 3\n";
+        std::fs::write(&path, text).map_err(Error::io(&path))
     }
 
     /// Writes `frame` and adds it to the index.

@@ -200,9 +200,18 @@ mod tests {
         let (free, _) = side_by_side_near_floor(6.0, None).unwrap();
         let (near, spread) = side_by_side_near_floor(6.0, Some(2.0)).unwrap();
         let (high, _) = side_by_side_near_floor(6.0, Some(50.0)).unwrap();
-        assert!(free > 0.0 && near < 0.0, "free {free}, near the floor {near}");
-        assert!(high > 0.0 && (high - free).abs() < 0.01 * free, "far above: {high}");
-        assert!(spread < 0.0, "the pair spreads apart near the floor: v_x = {spread}");
+        assert!(
+            free > 0.0 && near < 0.0,
+            "free {free}, near the floor {near}"
+        );
+        assert!(
+            high > 0.0 && (high - free).abs() < 0.01 * free,
+            "far above: {high}"
+        );
+        assert!(
+            spread < 0.0,
+            "the pair spreads apart near the floor: v_x = {spread}"
+        );
     }
 
     #[test]

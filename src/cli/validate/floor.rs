@@ -95,10 +95,7 @@ fn approach(out: &Path) -> Result<(), Error> {
         log_x: false,
         log_y: false,
         series: vec![
-            Series::new(
-                "run",
-                frames.iter().map(|&(t, run, _)| (t, run)).collect(),
-            ),
+            Series::new("run", frames.iter().map(|&(t, run, _)| (t, run)).collect()),
             Series::new(
                 "exact, t = ∫ dh / μ⊥(h)",
                 frames.iter().map(|&(t, _, exact)| (t, exact)).collect(),
@@ -149,7 +146,10 @@ fn cloud_landing(out: &Path) -> Result<(), Error> {
             .sum::<f64>()
             / n)
             .sqrt();
-        let lowest = frame.iter().map(|(_, p)| p[2] - 1.0).fold(f64::MAX, f64::min);
+        let lowest = frame
+            .iter()
+            .map(|(_, p)| p[2] - 1.0)
+            .fold(f64::MAX, f64::min);
         let _ = writeln!(csv, "{t},{rms:.4},{cz:.4},{lowest:.4}");
         radius.push((t, rms));
         height.push((t, cz));
