@@ -5,6 +5,7 @@
 //! rows; the report module turns them into tables and plots.
 
 pub mod accuracy;
+pub mod floor;
 pub mod hard;
 pub mod long_runs;
 pub mod python;

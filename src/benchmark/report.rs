@@ -71,6 +71,8 @@ pub struct Sets {
     pub inertial_runs: Vec<(usize, f64, f64)>,
     /// Sparse spheres around the hard cases' tight cluster.
     pub cluster_sparse: usize,
+    /// Sizes of the floor's direct-sum products.
+    pub floor_sizes: Vec<usize>,
     pub stokes: Vec<f64>,
     /// scipy LU sizes, numpy direct-sum sizes, FMM3D sizes (among
     /// `tree_sizes`).
@@ -125,6 +127,7 @@ impl Sets {
             ],
             inertial_runs: vec![(10_000, 1.0, 1e-3)],
             cluster_sparse: 99_000,
+            floor_sizes: vec![2_000, 8_000, 20_000],
             stokes: vec![1e-6, 1e-3, 1e-1, 1.0, 10.0],
             python_lu: vec![3000, 6000],
             python_direct: vec![1000, 5000],
@@ -170,6 +173,7 @@ impl Sets {
             )],
             inertial_runs: vec![(1_000, 0.5, 1e-3)],
             cluster_sparse: 19_000,
+            floor_sizes: vec![500, 2_000],
             stokes: vec![1e-3, 1.0],
             python_lu: vec![1000],
             python_direct: vec![1000],
@@ -258,6 +262,7 @@ pub enum Section {
     Scaling,
     LongRuns,
     Hard,
+    Floor,
 }
 
 impl Section {
@@ -313,12 +318,14 @@ pub fn write(
         Some(Section::Scaling) => scaling_section(&mut r, sets, machine, work)?,
         Some(Section::LongRuns) => long_runs_section(&mut r, sets, machine, work)?,
         Some(Section::Hard) => hard_section(&mut r, sets),
+        Some(Section::Floor) => floor_section(&mut r, sets),
         None => {
             resistance_section(&mut r, sets, machine)?;
             let (tree, at_accuracy) = accuracy_section(&mut r, sets)?;
             scaling_section(&mut r, sets, machine, work)?;
             long_runs_section(&mut r, sets, machine, work)?;
             hard_section(&mut r, sets);
+            floor_section(&mut r, sets);
             python_section(&mut r, sets, machine, work, python, &tree, &at_accuracy)?;
         }
     }
@@ -1217,6 +1224,41 @@ fn inertial_table(
         &rows,
     );
     Ok(())
+}
+
+fn floor_section(r: &mut Report, sets: &Sets) {
+    r.section("The floor: the direct sum with its image terms");
+    r.text(
+        "One direct-sum product of the bench cloud (unit spheres, volume fraction 5%) \
+         above a no-slip floor (docs/MODEL.md §11: every source's image on every \
+         target, vectorised as the free-space sum is) against the same product in \
+         unbounded fluid, timed alternately, medians of 7. Both are exact (the floor's \
+         blocks are checked against surface quadrature of Blake's tensor and the \
+         direct sum against the dense matrix to 1e-12), so the ratio is at equal error.",
+    );
+    let mut rows = Vec::new();
+    for &n in &sets.floor_sizes {
+        for blocks in [Blocks::Translation, Blocks::TranslationRotation] {
+            let row = super::floor::floor_products(n, blocks);
+            rows.push(vec![
+                row.n.to_string(),
+                blocks_name(row.blocks).into(),
+                secs(row.free_seconds),
+                secs(row.floor_seconds),
+                format!("{:.2}", row.floor_seconds / row.free_seconds),
+            ]);
+        }
+    }
+    r.table(
+        &[
+            "spheres",
+            "unknowns",
+            "unbounded s",
+            "above the floor s",
+            "ratio",
+        ],
+        &rows,
+    );
 }
 
 fn hard_section(r: &mut Report, sets: &Sets) {

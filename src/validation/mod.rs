@@ -6,6 +6,7 @@ pub mod cloud_start;
 pub mod clusters;
 pub mod floor;
 pub mod hard_cases;
+pub mod parallel_wall;
 pub mod twin_multipole;
 
 use crate::dynamics::model::Model;

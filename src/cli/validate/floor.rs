@@ -12,6 +12,7 @@ use sediment::validation::floor::{
     approach_against_exact, brenner_normal_mobility, far_series, model_mobilities,
     side_by_side_near_floor,
 };
+use sediment::validation::parallel_wall::oneill_parallel_mobility;
 use sediment::validation::trajectories;
 use std::fmt::Write as _;
 use std::path::Path;
@@ -35,22 +36,26 @@ pub fn validate_floor(out: &Path) -> Result<(), Error> {
 fn single_sphere(out: &Path) -> Result<(), Error> {
     let mut csv = String::from(
         "h_over_a,model_normal,brenner_normal,normal_excess,lorentz_series,\
-         model_parallel,faxen_series,parallel_vs_faxen\n",
+         model_parallel,oneill_parallel,parallel_excess,faxen_series\n",
     );
-    let (mut model_n, mut exact_n, mut model_p, mut faxen) = (vec![], vec![], vec![], vec![]);
+    let (mut model_n, mut exact_n, mut model_p, mut exact_p, mut faxen) =
+        (vec![], vec![], vec![], vec![], vec![]);
     for h in HEIGHTS {
         let (normal, parallel) = model_mobilities(h, 1.0);
         let exact = brenner_normal_mobility(h);
+        let exact_parallel = oneill_parallel_mobility(h);
         let (lorentz, fax) = far_series(1.0 / h);
         let _ = writeln!(
             csv,
-            "{h},{normal:.6},{exact:.6},{:.4},{lorentz:.6},{parallel:.6},{fax:.6},{:.4}",
+            "{h},{normal:.6},{exact:.6},{:.4},{lorentz:.6},{parallel:.6},{exact_parallel:.6},{:.4},\
+             {fax:.6}",
             normal / exact - 1.0,
-            parallel / fax - 1.0
+            parallel / exact_parallel - 1.0
         );
         model_n.push((h, normal));
         exact_n.push((h, exact));
         model_p.push((h, parallel));
+        exact_p.push((h, exact_parallel));
         faxen.push((h, fax));
     }
     write(&out.join("floor_sphere.csv"), &csv)?;
@@ -64,6 +69,7 @@ fn single_sphere(out: &Path) -> Result<(), Error> {
             Series::new("normal, RPY-Blake (model)", model_n),
             Series::new("normal, exact (Brenner 1961)", exact_n).dashed(),
             Series::new("parallel, RPY-Blake (model)", model_p),
+            Series::new("parallel, exact (O'Neill 1964)", exact_p).dashed(),
             Series::new("parallel, Faxén series", faxen).dashed(),
         ],
         legend: SeriesLabelPosition::LowerRight,
