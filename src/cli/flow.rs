@@ -170,7 +170,8 @@ fn advance_to(scene: &Scene, t: f64) -> Result<sediment::Particles, Error> {
         last.iter()
             .zip(&scene.particles.radius)
             .map(|((_, c), &a)| (*c, a)),
-    ))
+    )
+    .in_domain(scene.particles.domain))
 }
 
 fn range(v: &[f64], pad: f64) -> (f64, f64) {
@@ -180,10 +181,17 @@ fn range(v: &[f64], pad: f64) -> (f64, f64) {
 }
 
 /// The fluid velocity at `x` (module documentation): the kernel's field
-/// of every sphere's force, or the sphere's own velocity inside it.
+/// of every sphere's force (with its image above a floor), the sphere's own
+/// velocity inside it, and nothing below the floor, where there is no fluid.
 fn velocity(scene: &Scene, loads: &[f64], velocities: &[f64], x: [f64; 3]) -> [f64; 3] {
     let p = &scene.particles;
     let mut u = [0.0; 3];
+    let wall = p.wall_heights();
+    if let Some(floor) = p.domain.floor()
+        && x[2] <= floor
+    {
+        return u;
+    }
     for j in 0..p.len() {
         let d = [x[0] - p.x[j], x[1] - p.y[j], x[2] - p.z[j]];
         let a = p.radius[j];
@@ -198,6 +206,13 @@ fn velocity(scene: &Scene, loads: &[f64], velocities: &[f64], x: [f64; 3]) -> [f
         let field = kernel::field_velocity(d, a, f);
         for k in 0..3 {
             u[k] += field[k];
+        }
+        if let (Some((heights, damping)), Some(floor)) = (&wall, p.domain.floor()) {
+            let f = f.map(|c| damping[j] * c);
+            let image = kernel::wall::field_velocity_above_floor(d, x[2] - floor, heights[j], a, f);
+            for k in 0..3 {
+                u[k] += image[k];
+            }
         }
     }
     u
@@ -292,9 +307,20 @@ impl Picture<'_> {
                 chart.draw_series(std::iter::once(PathElement::new(stroke, blue)))?;
             }
         }
+        // The floor, a thick line across the window.
+        let p = &scene.particles;
+        if let Some(floor) = p
+            .domain
+            .floor()
+            .filter(|z| (window[2]..=window[3]).contains(z))
+        {
+            chart.draw_series(std::iter::once(PathElement::new(
+                [(window[0], floor), (window[1], floor)],
+                BLACK.stroke_width(3),
+            )))?;
+        }
         // Every sphere as seen along y (outlined, as the thesis draws them),
         // and filled where it cuts the plane.
-        let p = &scene.particles;
         for j in 0..p.len() {
             let outline = circle((p.x[j], p.z[j]), p.radius[j]);
             chart.draw_series(std::iter::once(PathElement::new(

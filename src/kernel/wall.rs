@@ -303,6 +303,26 @@ impl<T: Real> Coupling<T> {
     }
 }
 
+/// The floor's part of the fluid velocity at a point `d = x − x_j` from a
+/// sphere of radius `aj`, centre height `hj`, exerting force `f`, the point
+/// at height `h` above the floor: the translation block at a target of
+/// radius 0 (docs/MODEL.md §11; [`super::field_velocity`] is the free part).
+pub fn field_velocity_above_floor(d: [f64; 3], h: f64, hj: f64, aj: f64, f: [f64; 3]) -> [f64; 3] {
+    let g = WallPair {
+        rx: d[0],
+        ry: d[1],
+        hi: h,
+        hj,
+        ai2: 0.0,
+        aj2: aj * aj,
+    };
+    let mut u = [0.0; 3];
+    wall_blocks::<f64, false>(&g)
+        .tt
+        .add_to(d[0], d[1], f, &mut u);
+    u
+}
+
 impl WallBlocks<f64> {
     /// The four blocks as 3 × 3 matrices `[tt, tr; rt, rr]` for the
     /// horizontal offset `(rx, ry)`, row-major, for dense assembly.
@@ -380,6 +400,26 @@ mod tests {
                         assert!(v.abs() < 1e-15, "off-diagonal tt {v}");
                     }
                 }
+            }
+        }
+    }
+
+    /// No slip: the fluid velocity of a sphere's force, free part plus
+    /// image, vanishes on the floor, for a sphere of any radius (the
+    /// source's Faxén operator acts on Blake's tensor, which vanishes on
+    /// the plane for every source position). Sums of O(1) terms: 1e-15.
+    #[test]
+    fn the_flow_field_vanishes_on_the_floor() {
+        let (hj, aj, f) = (2.5, 1.3, [0.3, -0.7, 1.1]);
+        for (x, y) in [(0.0, 0.0), (1.7, -0.4), (-6.0, 3.0)] {
+            let d = [x, y, -hj];
+            let free = crate::kernel::field_velocity(d, aj, f);
+            let image = field_velocity_above_floor(d, 0.0, hj, aj, f);
+            for k in 0..3 {
+                assert!(
+                    (free[k] + image[k]).abs() < 1e-15,
+                    "at ({x}, {y}): {free:?} {image:?}"
+                );
             }
         }
     }
