@@ -59,3 +59,35 @@ fn a_cloud_dropped_onto_the_floor_comes_to_rest_above_it() {
         "a sphere sank into the floor"
     );
 }
+
+/// A sphere dropped onto one resting on the floor and another landing
+/// beside it, at a loose step tolerance (0.2 a): an explicit step's error
+/// estimate does not see a contact's onset, and without the onset guard a
+/// step overshot into the floor by 29% of a radius (measured). With it the
+/// steps that end past an onset by more than 2% of the radius are rejected
+/// and shrunk, and no overlap exceeds 5% (measured 0.9%).
+#[test]
+fn steps_past_a_contact_s_onset_are_rejected_at_a_loose_tolerance() {
+    let text = "[run]\nt_end = 30.0\noutput_interval = 1.0\ntolerance = 0.2\n\
+                [domain]\nfloor = 0.0\n\
+                [[particle]]\nposition = [0.0, 0.0, 1.0]\n\
+                [[particle]]\nposition = [0.4, 0.0, 12.0]\n\
+                [[particle]]\nposition = [6.0, 0.0, 8.0]\n";
+    let scene = Scene::parse(text, Path::new("drop.toml")).unwrap();
+    let sim = Simulation::new(
+        &scene,
+        Model::choose(&scene),
+        RunOptions::from_scene(&scene),
+    )
+    .unwrap();
+    let mut progress = sim.start();
+    sim.advance(&mut progress, |_, _| Ok(()), || false).unwrap();
+    let work = &progress.work;
+    assert!(work.onset_rejections > 0, "the guard never fired");
+    assert!(
+        work.max_floor_overlap < 0.05 && work.max_overlap < 0.05,
+        "overlaps {} (floor) and {} (pairs)",
+        work.max_floor_overlap,
+        work.max_overlap
+    );
+}

@@ -81,6 +81,13 @@ impl Controller {
     const MAX_GROWTH: f64 = 5.0;
     const MAX_SHRINK: f64 = 0.1;
 
+    /// The scaled error for which [`Self::next`] shrinks a step by
+    /// `factor` (< 1): `SAFETY · err^(−shrink) = factor`.
+    pub fn error_shrinking_by(&self, factor: f64) -> f64 {
+        let (_, shrink) = self.scheme.exponents();
+        (Self::SAFETY / factor).powf(1.0 / shrink)
+    }
+
     /// The next step after a step of size `h` with scaled error `err`
     /// (accepted when `err ≤ 1`).
     pub fn next(&self, h: f64, err: f64) -> f64 {

@@ -167,6 +167,15 @@ const CSV_ROW_BYTES: f64 = 200.0;
 /// of `t` and a position update would be lost in rounding.
 const SMALLEST_RELATIVE_STEP: f64 = 1e-12;
 
+/// A step whose end has a new contact deeper than this share of the smaller
+/// radius is rejected and shrunk, even within its error tolerance: the
+/// explicit error estimate does not see a contact's onset (the spring
+/// switches on inside the step), and a dilute cloud's collisions were
+/// measured to overshoot by up to 0.2 a at step tolerance 1e-3. Twenty
+/// times the overlap a unit sphere's weight holds against the default
+/// spring (10⁻³ a), so resting contacts never trigger it.
+const ONSET_OVERLAP: f64 = 0.02;
+
 /// An overlap of this fraction of the smaller radius means one centre has
 /// reached the other sphere's surface: the contact springs have lost, and
 /// the run cannot be trusted.
@@ -504,7 +513,15 @@ impl<'a> Simulation<'a> {
                         dormand_prince(&mut f, x, &k1, h, tolerance)?
                     }
                 };
-                let error = trial.error;
+                let mut error = trial.error;
+                let onset = self.system.onset_overlap(x, &trial.y);
+                if error <= 1.0 && onset > ONSET_OVERLAP {
+                    // An error that makes the controller shrink the step by
+                    // ONSET_OVERLAP / onset (the overshoot is about linear
+                    // in the step past the onset).
+                    error = Controller { scheme }.error_shrinking_by(ONSET_OVERLAP / onset);
+                    work.onset_rejections += 1;
+                }
                 let accepted = Accepted {
                     state: State::Overdamped { x: trial.y },
                     derivative: trial.derivative,

@@ -36,6 +36,10 @@ pub struct WorkStats {
     /// as a share of its radius.
     #[serde(default)]
     pub max_floor_overlap: f64,
+    /// Steps within their error tolerance rejected because they went too
+    /// far past a contact's onset ([`System::onset_overlap`]).
+    #[serde(default)]
+    pub onset_rejections: u64,
 }
 
 /// The contacts of one step ([`System::step_contacts`]).
@@ -282,6 +286,36 @@ impl<'a> System<'a> {
             })
             .fold((0.0f64, 0.0f64), |(d, f), (d2, f2)| (d.max(d2), f.max(f2)));
         (delta, fraction, pairs.len())
+    }
+
+    /// The deepest contact at positions `end` that was not there at `start`,
+    /// as a share of the smaller radius (of the sphere's radius for the
+    /// floor): how far a step went past a contact's onset, which the error
+    /// estimate of an explicit step does not see (docs/MODEL.md §6). Zero
+    /// without contacts.
+    pub fn onset_overlap(&self, start: &[f64], end: &[f64]) -> f64 {
+        if !self.scene.physics.contacts {
+            return 0.0;
+        }
+        let (before, after) = (self.particles(start), self.particles(end));
+        let touching: std::collections::HashSet<(usize, usize)> =
+            crate::neighbors::overlapping_pairs(&before, 1.0)
+                .iter()
+                .map(|o| (o.i, o.j))
+                .collect();
+        let on_floor: std::collections::HashSet<usize> =
+            crate::forces::contacts::floor_overlaps(&before)
+                .map(|(i, _)| i)
+                .collect();
+        let a = &after.radius;
+        let pairs = crate::neighbors::overlapping_pairs(&after, 1.0)
+            .into_iter()
+            .filter(|o| !touching.contains(&(o.i, o.j)))
+            .map(|o| (a[o.i] + a[o.j] - o.distance) / a[o.i].min(a[o.j]));
+        let floor = crate::forces::contacts::floor_overlaps(&after)
+            .filter(|(i, _)| !on_floor.contains(i))
+            .map(|(i, delta)| delta / a[i]);
+        pairs.chain(floor).fold(0.0, f64::max)
     }
 
     /// The largest overlap of a sphere with the floor at positions `x`, as

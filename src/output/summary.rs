@@ -194,6 +194,9 @@ pub struct RunSummary<'a> {
     pub steps_accepted: u64,
     /// Steps rejected.
     pub steps_rejected: u64,
+    /// Of them, steps within their error tolerance rejected for going too
+    /// far past a contact's onset (docs/MODEL.md §6).
+    pub onset_rejections: u64,
     /// Smallest accepted step.
     pub smallest_step: f64,
     /// Largest accepted step.
@@ -275,6 +278,7 @@ impl<'a> RunSummary<'a> {
             frames: progress.next_frame,
             steps_accepted: progress.steps.accepted,
             steps_rejected: progress.steps.rejected,
+            onset_rejections: progress.work.onset_rejections,
             smallest_step: progress.steps.smallest,
             largest_step: progress.steps.largest,
             rosenbrock_steps: progress.steps.rosenbrock,
