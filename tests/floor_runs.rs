@@ -2,9 +2,26 @@
 //! to rest on it, held off it by the contact springs.
 
 use sediment::dynamics::model::Model;
+use sediment::dynamics::simulation::Progress;
 use sediment::dynamics::simulation::{RunOptions, Simulation};
 use sediment::scene::Scene;
 use std::path::Path;
+
+/// Runs `scene` to its end, handing every frame's velocities to `frame`.
+fn run_to_end(scene: &Scene, mut frame: impl FnMut(&[f64])) -> Progress {
+    let sim = Simulation::new(scene, Model::choose(scene), RunOptions::from_scene(scene)).unwrap();
+    let mut progress = sim.start();
+    sim.advance(
+        &mut progress,
+        |f, _| {
+            frame(f.v);
+            Ok(())
+        },
+        || false,
+    )
+    .unwrap();
+    progress
+}
 
 /// The target of issue 16: scenarios/floor_cloud_300.toml, 300 spheres
 /// dropped onto the floor, runs to rest with no sphere sinking into the
@@ -21,23 +38,8 @@ fn a_cloud_dropped_onto_the_floor_comes_to_rest_above_it() {
         "/scenarios/floor_cloud_300.toml"
     ));
     let scene = Scene::load(path).unwrap();
-    let sim = Simulation::new(
-        &scene,
-        Model::choose(&scene),
-        RunOptions::from_scene(&scene),
-    )
-    .unwrap();
-    let mut progress = sim.start();
     let mut last = Vec::new();
-    sim.advance(
-        &mut progress,
-        |frame, _| {
-            last = frame.v.to_vec();
-            Ok(())
-        },
-        || false,
-    )
-    .unwrap();
+    let progress = run_to_end(&scene, |v| last = v.to_vec());
     let overlap = progress.work.max_floor_overlap;
     assert!(
         overlap > 0.0 && overlap < 0.1,
@@ -74,14 +76,7 @@ fn steps_past_a_contact_s_onset_are_rejected_at_a_loose_tolerance() {
                 [[particle]]\nposition = [0.4, 0.0, 12.0]\n\
                 [[particle]]\nposition = [6.0, 0.0, 8.0]\n";
     let scene = Scene::parse(text, Path::new("drop.toml")).unwrap();
-    let sim = Simulation::new(
-        &scene,
-        Model::choose(&scene),
-        RunOptions::from_scene(&scene),
-    )
-    .unwrap();
-    let mut progress = sim.start();
-    sim.advance(&mut progress, |_, _| Ok(()), || false).unwrap();
+    let progress = run_to_end(&scene, |_| ());
     let work = &progress.work;
     assert!(work.onset_rejections > 0, "the guard never fired");
     assert!(
