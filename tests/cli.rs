@@ -143,6 +143,31 @@ fn resistance_by_gmres_and_lu_agree() {
     }
 }
 
+/// The tree does not carry the floor yet: asked for on the command line
+/// above a floor, `solve` and `run` refuse it with a message that says so
+/// (a scene asking for it is refused when read: tests/scene_input.rs).
+#[test]
+fn the_tree_is_refused_above_a_floor() {
+    let scene = scenario("floor_pair.toml");
+    let out_dir = temp("tree_above_floor");
+    for args in [
+        vec!["solve", scene.as_str(), "--far-field", "tree"],
+        vec![
+            "run",
+            scene.as_str(),
+            "--far-field",
+            "tree",
+            "--out",
+            out_dir.to_str().unwrap(),
+        ],
+    ] {
+        let out = sediment(&args);
+        assert!(!out.status.success(), "{args:?} succeeded");
+        let err = String::from_utf8(out.stderr).unwrap();
+        assert!(err.contains("floor"), "{args:?}: {err}");
+    }
+}
+
 #[test]
 fn bad_scene_fails_with_file_line_and_key_and_no_output() {
     let scene = temp("bad.toml");

@@ -279,6 +279,30 @@ const MALFORMED: &[(&str, usize, &str, &str)] = &[
         "particle[1].color",
         "unknown field",
     ),
+    (
+        "[domain]\nfloor = 0.0\n[[particle]]\nposition = [0.0, 0.0, 3.0]\n[[particle]]\nposition = [5.0, 0.0, 0.5]\n",
+        6,
+        "particle[1].position",
+        "sphere 1 (centre z = 0.5, radius 1) reaches below the floor",
+    ),
+    (
+        "[domain]\nfloor = nan\n[[particle]]\nposition = [0.0, 0.0, 3.0]\n",
+        2,
+        "domain.floor",
+        "finite",
+    ),
+    (
+        "[domain]\nwall = 0.0\n[[particle]]\nposition = [0.0, 0.0, 3.0]\n",
+        2,
+        "domain.wall",
+        "unknown field",
+    ),
+    (
+        "[solver]\nfar_field = \"tree\"\n[domain]\nfloor = 0.0\n[[particle]]\nposition = [0.0, 0.0, 3.0]\n",
+        2,
+        "solver.far_field",
+        "does not carry the floor",
+    ),
 ];
 
 #[test]
