@@ -7,11 +7,6 @@ use sediment::Particles;
 use sediment::operator::{Blocks, DenseMobility, DirectMobility};
 use sediment::solver::LinearOperator;
 
-fn relative_difference(a: &[f64], b: &[f64]) -> f64 {
-    let diff: Vec<f64> = a.iter().zip(b).map(|(x, y)| x - y).collect();
-    sediment::solver::norm(&diff) / sediment::solver::norm(b)
-}
-
 fn products(p: &Particles, blocks: Blocks, seed: u64) -> (Vec<f64>, Vec<f64>) {
     let dense = DenseMobility::assemble(p, blocks);
     let direct = DirectMobility::new(p, blocks);
@@ -35,7 +30,7 @@ fn direct_product_equals_dense_product_for_a_dilute_polydisperse_cloud() {
     let p = common::random_spheres(21, 600, 0.3, 2.5, 60.0);
     for blocks in [Blocks::Translation, Blocks::TranslationRotation] {
         let (direct, dense) = products(&p, blocks, 5);
-        let diff = relative_difference(&direct, &dense);
+        let diff = common::relative_difference(&direct, &dense);
         assert!(diff < DENSE_AGREEMENT, "{blocks:?}: {diff}");
     }
 }
@@ -48,7 +43,7 @@ fn direct_product_equals_dense_product_with_overlapping_and_nested_spheres() {
     assert!(pairs > 100, "only {pairs} overlapping pairs");
     for blocks in [Blocks::Translation, Blocks::TranslationRotation] {
         let (direct, dense) = products(&p, blocks, 6);
-        let diff = relative_difference(&direct, &dense);
+        let diff = common::relative_difference(&direct, &dense);
         assert!(diff < DENSE_AGREEMENT, "{blocks:?}: {diff}");
     }
 }
@@ -59,7 +54,7 @@ fn sizes_that_do_not_fill_the_last_vector_block() {
         let p = common::random_spheres(n as u64, n, 0.5, 1.5, 3.0 * n as f64);
         let (direct, dense) = products(&p, Blocks::TranslationRotation, 7);
         assert!(
-            relative_difference(&direct, &dense) < DENSE_AGREEMENT,
+            common::relative_difference(&direct, &dense) < DENSE_AGREEMENT,
             "n = {n}"
         );
     }

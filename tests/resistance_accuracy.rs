@@ -4,13 +4,15 @@
 //! GMRES on the direct sum), for uniform, dense, polydisperse and chain
 //! configurations, with and without rotation, at ε = 1e-3 and 1e-6.
 
+mod common;
+
 use sediment::Particles;
 use sediment::error::Error;
 use sediment::operator::Blocks;
 use sediment::problem::solve_resistance;
 use sediment::scene::{FarField, Method, Scene};
 use sediment::settings::SolverSettings;
-use sediment::solver::{self, SolverError};
+use sediment::solver::SolverError;
 use std::path::Path;
 
 fn spheres(text: &str) -> Particles {
@@ -51,11 +53,6 @@ fn settings(method: Method, far_field: FarField, accuracy: f64, tolerance: f64) 
     s
 }
 
-fn relative_difference(a: &[f64], b: &[f64]) -> f64 {
-    let d: Vec<f64> = a.iter().zip(b).map(|(x, y)| x - y).collect();
-    solver::norm(&d) / solver::norm(b)
-}
-
 /// The tree's forces at 1e-3 and 1e-6 against `reference` (LU's or the
 /// direct sum's, themselves good to 1e-9 or better: far below 1e-6).
 fn check_tree_against(p: &Particles, blocks: Blocks, u: &[f64], reference: &[f64], case: &str) {
@@ -67,7 +64,7 @@ fn check_tree_against(p: &Particles, blocks: Blocks, u: &[f64], reference: &[f64
             u,
         )
         .expect("the tree solve converges");
-        let error = relative_difference(&f, reference);
+        let error = common::relative_difference(&f, reference);
         let report = stats
             .force_accuracy
             .expect("a tree solve reports its accuracy");

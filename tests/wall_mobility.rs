@@ -304,11 +304,6 @@ fn sunk(mut p: Particles, count: usize) -> Particles {
     p
 }
 
-fn relative_difference(a: &[f64], b: &[f64]) -> f64 {
-    let diff: Vec<f64> = a.iter().zip(b).map(|(x, y)| x - y).collect();
-    sediment::solver::norm(&diff) / sediment::solver::norm(b)
-}
-
 /// The direct sum's vectorised image terms against the dense matrix,
 /// translation and rotation, spheres apart, overlapping each other, and
 /// overlapping the floor (damped: docs/MODEL.md §11). The two add the same
@@ -335,7 +330,7 @@ fn direct_sum_with_a_floor_matches_the_dense_matrix() {
             let (mut yd, mut yf) = (vec![0.0; x.len()], vec![0.0; x.len()]);
             dense.apply(&x, &mut yd);
             direct.apply(&x, &mut yf);
-            let diff = relative_difference(&yf, &yd);
+            let diff = common::relative_difference(&yf, &yd);
             assert!(diff < 1e-12, "case {k} {blocks:?}: {diff:e}");
         }
     }
@@ -409,6 +404,6 @@ fn a_monolayer_on_the_floor_resists_by_gmres_as_by_lu() {
     );
     options.solver.method = Method::Lu;
     let lu = solve(&scene, &options).unwrap();
-    let diff = relative_difference(&gmres.loads, &lu.loads);
+    let diff = common::relative_difference(&gmres.loads, &lu.loads);
     assert!(diff < 1e-7, "GMRES against LU: {diff:e}");
 }

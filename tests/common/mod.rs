@@ -34,3 +34,9 @@ pub fn random_vector(seed: u64, n: usize) -> Vec<f64> {
 pub fn max_abs(v: &[f64]) -> f64 {
     v.iter().fold(0.0, |m, x| m.max(x.abs()))
 }
+
+/// `‖a − b‖₂ / ‖b‖₂`.
+pub fn relative_difference(a: &[f64], b: &[f64]) -> f64 {
+    let diff: Vec<f64> = a.iter().zip(b).map(|(x, y)| x - y).collect();
+    sediment::solver::norm(&diff) / sediment::solver::norm(b)
+}
