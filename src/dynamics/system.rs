@@ -246,11 +246,9 @@ impl<'a> System<'a> {
             return StepContacts::default();
         }
         let contacts = |x: &[f64]| -> Vec<(usize, Option<usize>)> {
-            let p = self.particles(x);
-            crate::neighbors::overlapping_pairs(&p, 1.0)
-                .iter()
-                .map(|o| (o.i, Some(o.j)))
-                .chain(crate::forces::contacts::floor_overlaps(&p).map(|(i, _)| (i, None)))
+            self.contacts(x)
+                .into_iter()
+                .map(|(i, j, _)| (i, j))
                 .collect()
         };
         let now = contacts(x);
@@ -297,25 +295,38 @@ impl<'a> System<'a> {
         if !self.scene.physics.contacts {
             return 0.0;
         }
-        let (before, after) = (self.particles(start), self.particles(end));
-        let touching: std::collections::HashSet<(usize, usize)> =
-            crate::neighbors::overlapping_pairs(&before, 1.0)
-                .iter()
-                .map(|o| (o.i, o.j))
-                .collect();
-        let on_floor: std::collections::HashSet<usize> =
-            crate::forces::contacts::floor_overlaps(&before)
-                .map(|(i, _)| i)
-                .collect();
-        let a = &after.radius;
-        let pairs = crate::neighbors::overlapping_pairs(&after, 1.0)
+        let before: std::collections::HashSet<(usize, Option<usize>)> = self
+            .contacts(start)
             .into_iter()
-            .filter(|o| !touching.contains(&(o.i, o.j)))
-            .map(|o| (a[o.i] + a[o.j] - o.distance) / a[o.i].min(a[o.j]));
-        let floor = crate::forces::contacts::floor_overlaps(&after)
-            .filter(|(i, _)| !on_floor.contains(i))
-            .map(|(i, delta)| delta / a[i]);
-        pairs.chain(floor).fold(0.0, f64::max)
+            .map(|(i, j, _)| (i, j))
+            .collect();
+        self.contacts(end)
+            .into_iter()
+            .filter(|(i, j, _)| !before.contains(&(*i, *j)))
+            .map(|(_, _, share)| share)
+            .fold(0.0, f64::max)
+    }
+
+    /// Every contact at positions `x`: the overlapping pairs `(i, Some(j))`
+    /// and the spheres on the floor `(i, None)`, each with its overlap as a
+    /// share of the smaller radius (of the sphere's, on the floor).
+    fn contacts(&self, x: &[f64]) -> Vec<(usize, Option<usize>, f64)> {
+        let p = self.particles(x);
+        let a = &p.radius;
+        crate::neighbors::overlapping_pairs(&p, 1.0)
+            .iter()
+            .map(|o| {
+                (
+                    o.i,
+                    Some(o.j),
+                    (a[o.i] + a[o.j] - o.distance) / a[o.i].min(a[o.j]),
+                )
+            })
+            .chain(
+                crate::forces::contacts::floor_overlaps(&p)
+                    .map(|(i, delta)| (i, None, delta / a[i])),
+            )
+            .collect()
     }
 
     /// The largest overlap of a sphere with the floor at positions `x`, as
