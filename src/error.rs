@@ -83,6 +83,11 @@ pub enum Error {
         /// What the thread pool said.
         why: String,
     },
+    /// The ranks of an MPI run could not work together (docs/MODEL.md §12).
+    Ranks {
+        /// What went wrong.
+        why: String,
+    },
     /// A time integration blew up at time `t`.
     Diverged {
         /// The time of the last accepted state.
@@ -174,6 +179,7 @@ impl fmt::Display for Error {
                 Some(n) => write!(f, "cannot start {n} threads: {why}"),
                 None => write!(f, "cannot start the worker threads: {why}"),
             },
+            Self::Ranks { why } => write!(f, "MPI: {why}"),
             Self::Diverged { t, why } => write!(
                 f,
                 "the run stopped at t = {t}: {why}. Every frame before it is in the trajectory"

@@ -25,6 +25,7 @@ pub mod output;
 pub mod particles;
 pub mod precondition;
 pub mod problem;
+pub mod ranks;
 pub mod resistance;
 pub mod runner;
 pub mod scene;

@@ -28,10 +28,22 @@ use std::process::ExitCode;
 
 fn main() -> ExitCode {
     let cli = cli::Cli::parse();
+    // Under `mpirun`, MPI for the whole command, finalised when this drops.
+    #[cfg(feature = "mpi")]
+    let _world = match sediment::ranks::mpi::World::start() {
+        Ok(world) => world,
+        Err(e) => {
+            cli::report_error(&e);
+            return ExitCode::FAILURE;
+        }
+    };
     match cli::run(cli) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            cli::report_error(&e);
+            // Every rank fails alike; rank 0 says why.
+            if sediment::ranks::is_root() {
+                cli::report_error(&e);
+            }
             // A run stopped by a signal exits as the shell reports a process
             // killed by it, 128 + its number, after saving its checkpoint.
             match (&e, cli::received_signal()) {

@@ -15,6 +15,7 @@ use crate::output::frames::{
     AppendFile, FrameFormat, TRAJECTORY_HEADER, VtkSeries, write_csv_frame, write_xyz_frame,
 };
 use crate::output::summary::{RunStatus, RunSummary};
+use crate::ranks;
 use crate::scene::{FarField, Integrator, Method, Scene};
 use crate::threads::with_threads;
 use crate::validation::cloud::cloud_reynolds_warning;
@@ -92,19 +93,39 @@ struct FrameFiles {
 /// written to `DIR/summary.json`. A run stopped by the observer ends with
 /// [`Error::Interrupted`] after saving its checkpoint; a failed one has
 /// written its summary and kept every frame before the failure.
+///
+/// Under `mpirun` ([`crate::ranks`]) every rank runs the same simulation,
+/// sharing its products; rank 0 alone touches the directory, the others
+/// read only the checkpoint they resume from, all before rank 0 writes
+/// anything. The ranks agree on the set-up's success and, before every
+/// step, on whether to stop, so that none waits for another in a product.
 pub fn run(request: &RunRequest, observer: &mut dyn Observer) -> Result<serde_json::Value, Error> {
     let scene = Scene::load(&request.scene)?;
     let options = options(&scene, request)?;
-    prepare_dir(&request.out)?;
-    let _lock = lock_dir(&request.out)?;
+    let writes = ranks::is_root();
+    // The directory is proved writable and locked before the operator's
+    // set-up, which may take long.
+    let dir = writes.then(|| prepare_dir(&request.out).and_then(|()| lock_dir(&request.out)));
     let simulation = Simulation::new(&scene, Model::choose(&scene), options)?;
     let digest = run_fingerprint(request, &simulation)?;
-
-    let (mut progress, mut files, wall_before) = if request.resume {
-        resume(request, &digest, &simulation)?
-    } else {
-        start(request, &simulation)?
+    let set_up = || -> Result<_, Error> {
+        let Some(dir) = dir else {
+            return match request.resume {
+                true => resumed(request, &digest, &simulation)
+                    .map(|(saved, wall)| (None, saved.progress, None, wall)),
+                false => Ok((None, simulation.start(), None, 0.0)),
+            };
+        };
+        let lock = dir?;
+        let (progress, files, wall) = if request.resume {
+            resume(request, &digest, &simulation)?
+        } else {
+            start(request, &simulation)?
+        };
+        Ok((Some(lock), progress, Some(files), wall))
     };
+    let (_lock, mut progress, mut files, wall_before) =
+        ranks::distributed(|| ranks::agree(set_up()))?;
     observer.started(&simulation, &progress, request.resume);
     let clock = Instant::now();
     let out = &request.out;
@@ -117,36 +138,42 @@ pub fn run(request: &RunRequest, observer: &mut dyn Observer) -> Result<serde_js
     let observer = RefCell::new(observer);
     let ((result, progress, files, observer, cloud_reynolds), threads) =
         with_threads("threads", request.threads, move || {
-            let cloud_reynolds = simulation_ref.cloud_reynolds();
-            if let Some(text) = cloud_reynolds_warning(cloud_reynolds) {
-                observer.borrow_mut().warning(&text);
-            }
-            // The state after the last frame on the output grid, kept for a
-            // final frame off it (see `Checkpoint::on_grid`).
-            let mut last_on_grid: Option<Saved> = None;
-            let result = simulation_ref.advance(
-                &mut progress,
-                |frame, p| {
-                    write_frame(&mut files, frame, radius, &origin)?;
-                    let saved = files.saved(p)?;
-                    let on_grid =
-                        frame.t == frame.index as f64 * simulation_ref.options.output_interval;
-                    Checkpoint {
-                        fingerprint: digest_ref.clone(),
-                        saved: saved.clone(),
-                        on_grid: if on_grid { None } else { last_on_grid.clone() },
-                        wall_seconds: wall_before + clock.elapsed().as_secs_f64(),
-                    }
-                    .save(out)?;
-                    if on_grid {
-                        last_on_grid = Some(saved);
-                    }
-                    observer.borrow_mut().frame(frame.t, p);
-                    Ok(())
-                },
-                || observer.borrow().stop_requested(),
-            );
-            (result, progress, files, observer, cloud_reynolds)
+            ranks::distributed(|| {
+                let cloud_reynolds = simulation_ref.cloud_reynolds();
+                if let Some(text) = cloud_reynolds_warning(cloud_reynolds) {
+                    observer.borrow_mut().warning(&text);
+                }
+                // The state after the last frame on the output grid, kept for a
+                // final frame off it (see `Checkpoint::on_grid`).
+                let mut last_on_grid: Option<Saved> = None;
+                let result = simulation_ref.advance(
+                    &mut progress,
+                    |frame, p| {
+                        let Some(files) = files.as_mut() else {
+                            observer.borrow_mut().frame(frame.t, p);
+                            return Ok(());
+                        };
+                        write_frame(files, frame, radius, &origin)?;
+                        let saved = files.saved(p)?;
+                        let on_grid =
+                            frame.t == frame.index as f64 * simulation_ref.options.output_interval;
+                        Checkpoint {
+                            fingerprint: digest_ref.clone(),
+                            saved: saved.clone(),
+                            on_grid: if on_grid { None } else { last_on_grid.clone() },
+                            wall_seconds: wall_before + clock.elapsed().as_secs_f64(),
+                        }
+                        .save(out)?;
+                        if on_grid {
+                            last_on_grid = Some(saved);
+                        }
+                        observer.borrow_mut().frame(frame.t, p);
+                        Ok(())
+                    },
+                    || ranks::any(observer.borrow().stop_requested()),
+                );
+                (result, progress, files, observer, cloud_reynolds)
+            })
         })?;
     observer.into_inner().finished();
     let wall = wall_before + clock.elapsed().as_secs_f64();
@@ -161,19 +188,24 @@ pub fn run(request: &RunRequest, observer: &mut dyn Observer) -> Result<serde_js
     summary.cloud_reynolds = Some(cloud_reynolds);
     // The run's own error comes first: a summary that cannot be written
     // after a failed frame (a full disk) must not hide why the run failed.
-    let written = write_summary(&request.out, &summary);
+    let written = match writes {
+        true => write_summary(&request.out, &summary),
+        false => Ok(serde_json::to_value(&summary).expect("a summary always serialises")),
+    };
     let outcome = result?;
     let summary = written?;
     match outcome {
         Outcome::Finished => Ok(summary),
         Outcome::Interrupted => {
-            Checkpoint {
-                fingerprint: digest,
-                saved: files.saved(&progress)?,
-                on_grid: None,
-                wall_seconds: wall,
+            if let Some(files) = &files {
+                Checkpoint {
+                    fingerprint: digest,
+                    saved: files.saved(&progress)?,
+                    on_grid: None,
+                    wall_seconds: wall,
+                }
+                .save(&request.out)?;
             }
-            .save(&request.out)?;
             Err(Error::Interrupted {
                 t: progress.t,
                 resume: format!(
@@ -325,14 +357,15 @@ fn start(
     Ok((simulation.start(), files, 0.0))
 }
 
-/// A resumed run: the checkpoint's state, checked against the simulation,
-/// and the frame files cut back to it. A run that ended with a frame off the
-/// output grid and now goes further continues from the last frame on it.
-fn resume(
+/// The state a resumed run continues from, checked against the
+/// simulation, and the wall time it had taken: the checkpoint's, or for a
+/// run that ended with a frame off the output grid and now goes further,
+/// its last frame on it.
+fn resumed(
     request: &RunRequest,
     digest: &str,
     simulation: &Simulation,
-) -> Result<(Progress, FrameFiles, f64), Error> {
+) -> Result<(Saved, f64), Error> {
     let dir = &request.out;
     let checkpoint = Checkpoint::load(dir, digest)?;
     let saved = match checkpoint.on_grid {
@@ -345,6 +378,17 @@ fn resume(
             path: Checkpoint::path(dir),
             why: format!("{why}; start again with --force"),
         })?;
+    Ok((saved, checkpoint.wall_seconds))
+}
+
+/// A resumed run ([`resumed`]) with the frame files cut back to its state.
+fn resume(
+    request: &RunRequest,
+    digest: &str,
+    simulation: &Simulation,
+) -> Result<(Progress, FrameFiles, f64), Error> {
+    let dir = &request.out;
+    let (saved, wall) = resumed(request, digest, simulation)?;
     let xyz = match (saved.xyz_bytes, request.formats.contains(&FrameFormat::Xyz)) {
         (Some(length), true) => Some(AppendFile::reopen(&dir.join("trajectory.xyz"), length)?),
         _ => None,
@@ -358,7 +402,7 @@ fn resume(
             false => None,
         },
     };
-    Ok((saved.progress, files, checkpoint.wall_seconds))
+    Ok((saved.progress, files, wall))
 }
 
 impl FrameFiles {

@@ -11,6 +11,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use sediment::dynamics::simulation::{Progress, Simulation};
 use sediment::error::Error;
 use sediment::output::frames::FrameFormat;
+use sediment::ranks;
 use sediment::runner::{self, Observer, RunRequest};
 use sediment::scene::{FarField, Integrator, Method};
 use signal_hook::consts::{SIGHUP, SIGINT, SIGTERM, SIGXFSZ};
@@ -113,8 +114,15 @@ pub fn run(args: RunArgs) -> Result<(), Error> {
         accuracy: args.accuracy,
     };
     catch_signals();
-    let mut terminal = Terminal { bar: None };
+    let mut terminal = Terminal {
+        bar: None,
+        quiet: !ranks::is_root(),
+    };
     let summary = runner::run(&request, &mut terminal)?;
+    // Under `mpirun`, rank 0 alone reports and plots.
+    if terminal.quiet {
+        return Ok(());
+    }
     say!(
         "done: t = {} in {} steps ({} rejected), {:.2} s; frames in {}",
         summary["t_reached"].as_f64().unwrap_or(f64::NAN),
@@ -131,13 +139,18 @@ pub fn run(args: RunArgs) -> Result<(), Error> {
 }
 
 /// What a run shows on the terminal: what it chose, then a progress bar
-/// (which indicatif draws only when stderr is a terminal).
+/// (which indicatif draws only when stderr is a terminal); nothing on the
+/// ranks of `mpirun` but rank 0 (`quiet`), which still stop on a signal.
 struct Terminal {
     bar: Option<ProgressBar>,
+    quiet: bool,
 }
 
 impl Observer for Terminal {
     fn started(&mut self, simulation: &Simulation, progress: &Progress, resumed: bool) {
+        if self.quiet {
+            return;
+        }
         announce(simulation);
         if resumed {
             say!(
@@ -165,7 +178,9 @@ impl Observer for Terminal {
     }
 
     fn warning(&mut self, text: &str) {
-        say!("warning: {text}");
+        if !self.quiet {
+            say!("warning: {text}");
+        }
     }
 
     fn stop_requested(&self) -> bool {
@@ -203,5 +218,11 @@ fn announce(simulation: &Simulation) {
             f.order.unwrap_or(0)
         ),
         _ => say!("  far field: {}", f.reason),
+    }
+    if ranks::size() > 1 {
+        say!(
+            "  ranks: {} (mpirun), each computing its share of every product",
+            ranks::size()
+        );
     }
 }

@@ -5,6 +5,7 @@ use clap::Args;
 use sediment::error::Error;
 use sediment::output::{csv, summary::SolveSummary};
 use sediment::problem::{self, Problem, SolveOptions};
+use sediment::ranks;
 use sediment::runner::in_unit_interval;
 use sediment::scene::{FarField, Method, Scene};
 use sediment::validation::cloud;
@@ -91,7 +92,8 @@ pub fn run(args: SolveArgs) -> Result<(), Error> {
         }
         options.loads = Some(loads);
     }
-    if options.problem == Problem::Resistance
+    if ranks::is_root()
+        && options.problem == Problem::Resistance
         && !options.rotation
         && scene.angular_velocity.iter().flatten().any(|&w| w != 0.0)
     {
@@ -100,8 +102,14 @@ pub fn run(args: SolveArgs) -> Result<(), Error> {
         );
     }
 
-    let (solution, threads) = with_threads(args.threads, || problem::solve(&scene, &options))?;
+    let (solution, threads) = with_threads(args.threads, || {
+        ranks::distributed(|| problem::solve(&scene, &options))
+    })?;
     let solution = solution?;
+    // Under `mpirun`, every rank holds the solution; rank 0 alone reports it.
+    if !ranks::is_root() {
+        return Ok(());
+    }
     // The cloud's Reynolds number, from the velocities of its own weights.
     let cloud_reynolds =
         (options.problem == Problem::Mobility && options.loads.is_none()).then(|| {

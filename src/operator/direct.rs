@@ -18,9 +18,11 @@ use super::{Blocks, Mobility};
 use crate::kernel::{self, far};
 use crate::neighbors::OverlapLists;
 use crate::particles::Particles;
+use crate::ranks::{self, Collective, Shares};
 use crate::simd::{Path, Portable, Real, Vector, WIDTH};
 use crate::solver::LinearOperator;
 use rayon::prelude::*;
+use std::ops::Range;
 use std::sync::Mutex;
 
 /// Targets per parallel task: enough work per task to hide scheduling, and
@@ -64,6 +66,9 @@ pub struct DirectMobility {
     /// Forces and torques repacked from the input vector on every product,
     /// kept here so that a product allocates nothing.
     loads: Mutex<Vec<LoadBlock>>,
+    /// Under `mpirun`, the targets of each rank, cut at the first shared
+    /// product ([`crate::ranks`]).
+    shares: Mutex<Option<Shares>>,
 }
 
 impl DirectMobility {
@@ -94,6 +99,7 @@ impl DirectMobility {
             overlaps: OverlapLists::new(particles),
             wall: WallSources::new(particles),
             loads: Mutex::new(vec![LoadBlock::default(); n_blocks]),
+            shares: Mutex::new(None),
         }
     }
 
@@ -379,6 +385,73 @@ fn targets_dispatch<const ROTATION: bool>(
     }
 }
 
+impl DirectMobility {
+    /// The velocities of targets `targets` into `u` (3 per target) and,
+    /// with rotation, their angular velocities into `w`, in parallel.
+    fn apply_to(
+        &self,
+        input: &[f64],
+        loads: &[LoadBlock],
+        targets: Range<usize>,
+        u: &mut [f64],
+        w: &mut [f64],
+    ) {
+        let chunk = 3 * TARGETS_PER_TASK;
+        let first = |c: usize| targets.start + c * TARGETS_PER_TASK;
+        if self.blocks.rotation() {
+            u.par_chunks_mut(chunk)
+                .zip(w.par_chunks_mut(chunk))
+                .enumerate()
+                .for_each(|(c, (u, w))| {
+                    targets_dispatch::<true>(self, loads, input, first(c), u, w)
+                });
+        } else {
+            u.par_chunks_mut(chunk).enumerate().for_each(|(c, u)| {
+                targets_dispatch::<false>(self, loads, input, first(c), u, &mut [])
+            });
+        }
+    }
+
+    /// A product shared among `team` ([`crate::ranks`]): this rank's
+    /// targets, then every rank's gathered into `output`. Each target's
+    /// sum is the one [`Self::apply_to`] gives alone.
+    fn apply_shared(
+        &self,
+        team: &dyn Collective,
+        input: &[f64],
+        loads: &[LoadBlock],
+        output: &mut [f64],
+    ) {
+        let n = self.particles.len();
+        // Per target: its velocity, then (with rotation) its angular velocity.
+        let per_target = if self.blocks.rotation() { 6 } else { 3 };
+        let mut shares = self.shares.lock().unwrap_or_else(|e| e.into_inner());
+        let shares = shares.get_or_insert_with(|| {
+            let work = (0..n).map(|i| (n + self.overlaps.partners(i).len()) as f64);
+            Shares::new(work.collect(), team.size())
+        });
+        let (u, w) = output.split_at_mut(3 * n);
+        ranks::share_product(
+            team,
+            shares,
+            |range| per_target * range.len(),
+            |range| {
+                let mut mine = vec![0.0; per_target * range.len()];
+                let (u, w) = mine.split_at_mut(3 * range.len());
+                self.apply_to(input, loads, range, u, w);
+                mine
+            },
+            |range, values| {
+                let (vu, vw) = values.split_at(3 * range.len());
+                u[3 * range.start..3 * range.end].copy_from_slice(vu);
+                if self.blocks.rotation() {
+                    w[3 * range.start..3 * range.end].copy_from_slice(vw);
+                }
+            },
+        );
+    }
+}
+
 impl LinearOperator for DirectMobility {
     fn dim(&self) -> usize {
         self.blocks.dim(self.particles.len())
@@ -391,19 +464,12 @@ impl LinearOperator for DirectMobility {
         let mut loads = self.loads.lock().unwrap_or_else(|e| e.into_inner());
         self.pack_loads(input, &mut loads);
         let loads = &loads[..];
-        let (u, w) = output.split_at_mut(3 * n);
-        let chunk = 3 * TARGETS_PER_TASK;
-        if self.blocks.rotation() {
-            u.par_chunks_mut(chunk)
-                .zip(w.par_chunks_mut(chunk))
-                .enumerate()
-                .for_each(|(c, (u, w))| {
-                    targets_dispatch::<true>(self, loads, input, c * TARGETS_PER_TASK, u, w)
-                });
-        } else {
-            u.par_chunks_mut(chunk).enumerate().for_each(|(c, u)| {
-                targets_dispatch::<false>(self, loads, input, c * TARGETS_PER_TASK, u, &mut [])
-            });
+        match ranks::sharing() {
+            Some(team) => self.apply_shared(team, input, loads, output),
+            None => {
+                let (u, w) = output.split_at_mut(3 * n);
+                self.apply_to(input, loads, 0..n, u, w);
+            }
         }
     }
 }

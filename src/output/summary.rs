@@ -6,6 +6,7 @@ use crate::dynamics::model::Dynamics;
 use crate::dynamics::simulation::{Progress, Simulation};
 use crate::operator::FarFieldReport;
 use crate::problem::{Problem, Solution, SolveOptions};
+use crate::ranks::RanksReport;
 use crate::resistance::ForceAccuracy;
 use crate::scene::{FarField, Method, Scene};
 use serde::Serialize;
@@ -31,8 +32,10 @@ pub struct SolveSummary<'a> {
     pub setup_seconds: f64,
     /// The product, the factorisation and solve, or the iterations.
     pub solve_seconds: f64,
-    /// Worker threads used.
+    /// Worker threads used (per rank).
     pub threads: usize,
+    /// The ranks of `mpirun` that shared the products.
+    pub ranks: RanksReport,
     /// The scene file.
     pub scene: String,
     /// Whether rotation was modelled.
@@ -105,6 +108,7 @@ impl<'a> SolveSummary<'a> {
             setup_seconds: s.setup_seconds,
             solve_seconds: s.solve_seconds,
             threads,
+            ranks: RanksReport::now(),
             scene: scene.path.display().to_string(),
             rotation: options.rotation,
             tolerance: s
@@ -231,8 +235,10 @@ pub struct RunSummary<'a> {
     pub contact_stiffness: f64,
     /// Wall time of the run, over all its resumes.
     pub wall_seconds: f64,
-    /// Worker threads.
+    /// Worker threads (per rank).
     pub threads: usize,
+    /// The ranks of `mpirun` that shared the products.
+    pub ranks: RanksReport,
     /// The process's peak resident memory (VmHWM), MiB; `None` where
     /// /proc/self/status cannot be read.
     pub peak_memory_mib: Option<f64>,
@@ -295,6 +301,7 @@ impl<'a> RunSummary<'a> {
             contact_stiffness: scene.physics.stiffness,
             wall_seconds,
             threads,
+            ranks: RanksReport::now(),
             peak_memory_mib: crate::memory::peak_mib(),
             cloud_reynolds: None,
         }

@@ -16,9 +16,11 @@ use crate::operator::direct::{
     accumulate_in_runs,
 };
 use crate::particles::Particles;
+use crate::ranks::{self, Collective, Shares};
 use crate::simd::{Vector, WIDTH, dispatched};
 use crate::solver::LinearOperator;
 use rayon::prelude::*;
+use std::ops::Range;
 
 impl LinearOperator for TreeMobility {
     fn dim(&self) -> usize {
@@ -26,25 +28,100 @@ impl LinearOperator for TreeMobility {
     }
 
     fn apply(&self, input: &[f64], output: &mut [f64]) {
-        let n = self.structure.order.len();
-        let rotation = self.blocks.rotation();
         let load = self.prepare(input);
         let multipoles = self.multipoles(&load);
+        if let Some(team) = ranks::sharing() {
+            return self.apply_shared(team, &load, &multipoles, output);
+        }
         let locals = self.locals(&multipoles, None);
         let sums: Vec<Vec<Sums>> = (0..self.structure.leaves.len())
             .into_par_iter()
             .map(|l| leaf_sums(self, l, &load, &locals))
             .collect();
         for (l, leaf_sums) in sums.iter().enumerate() {
-            let node = &self.nodes[self.structure.leaves[l]];
-            for (i, (u, w)) in (node.start..node.end).zip(leaf_sums) {
-                let k = self.structure.order[i];
-                output[3 * k..3 * k + 3].copy_from_slice(u);
-                if rotation {
-                    output[3 * n + 3 * k..3 * n + 3 * k + 3].copy_from_slice(w);
-                }
+            self.scatter(l, leaf_sums.iter().copied(), output);
+        }
+    }
+}
+
+impl TreeMobility {
+    /// Writes the sums of leaf `l`'s targets, in sorted order, into their
+    /// rows of `output`.
+    fn scatter(&self, l: usize, sums: impl Iterator<Item = Sums>, output: &mut [f64]) {
+        let n = self.structure.order.len();
+        let node = &self.nodes[self.structure.leaves[l]];
+        for (i, (u, w)) in (node.start..node.end).zip(sums) {
+            let k = self.structure.order[i];
+            output[3 * k..3 * k + 3].copy_from_slice(&u);
+            if self.blocks.rotation() {
+                output[3 * n + 3 * k..3 * n + 3 * k + 3].copy_from_slice(&w);
             }
         }
+    }
+
+    /// A product shared among `team` ([`crate::ranks`]), once every rank
+    /// has the multipoles: this rank's leaves (a run of leaves in sorted
+    /// order) from the local expansions of their cells and ancestors alone,
+    /// then every rank's gathered into `output`. Each leaf's sums are the
+    /// ones the product alone gives.
+    fn apply_shared(
+        &self,
+        team: &dyn Collective,
+        load: &Prepared,
+        multipoles: &[Lanes],
+        output: &mut [f64],
+    ) {
+        let s = &self.structure;
+        let size = |l: usize| {
+            let node = &self.nodes[s.leaves[l]];
+            node.end - node.start
+        };
+        let by_position = &s.leaves_by_position;
+        let mut shares = self.shares.lock().unwrap_or_else(|e| e.into_inner());
+        let shares = shares.get_or_insert_with(|| {
+            let work = by_position.iter().map(|&l| {
+                let (b, e) = s.lists.near_ranges[s.leaves[l]];
+                let near: usize = s.lists.near[b as usize..e as usize]
+                    .iter()
+                    .map(|&j| self.nodes[j as usize].end - self.nodes[j as usize].start)
+                    .sum();
+                (size(l) * (near + self.plan.len())) as f64
+            });
+            Shares::new(work.collect(), team.size())
+        });
+        let values =
+            |units: Range<usize>| 6 * by_position[units].iter().map(|&l| size(l)).sum::<usize>();
+        let compute = |units: Range<usize>| {
+            let mine = &by_position[units];
+            let mut needed = vec![false; self.nodes.len()];
+            for &l in mine {
+                let mut k = s.leaves[l];
+                while !needed[k] {
+                    needed[k] = true;
+                    k = s.parent[k] as usize;
+                }
+            }
+            let locals = self.locals(multipoles, Some(&needed));
+            let sums: Vec<Vec<Sums>> = mine
+                .par_iter()
+                .map(|&l| leaf_sums(self, l, load, &locals))
+                .collect();
+            sums.iter()
+                .flatten()
+                .flat_map(|(u, w)| u.iter().chain(w).copied())
+                .collect()
+        };
+        let unpack = |units: Range<usize>, values: &[f64]| {
+            let mut at = 0;
+            for &l in &by_position[units] {
+                let sums = values[at..at + 6 * size(l)]
+                    .chunks_exact(6)
+                    .map(|v| ([v[0], v[1], v[2]], [v[3], v[4], v[5]]));
+                self.scatter(l, sums, output);
+                at += 6 * size(l);
+            }
+        };
+        ranks::share_product(team, shares, values, compute, unpack);
     }
 }
 

@@ -36,6 +36,7 @@ use super::direct::{LoadBlock, SourceBlock};
 use super::{Blocks, Mobility};
 use crate::neighbors::OverlapLists;
 use crate::particles::Particles;
+use crate::ranks::Shares;
 use cartesian::Plan;
 pub use evaluate::StageSeconds;
 use evaluate::{overlap_lists, pack_sources};
@@ -43,7 +44,7 @@ use octree::{
     Lists, Node, build, fit_nodes, interaction_lists, leaf_layout, levels, morton_order, parents,
     sorted_spheres,
 };
-use std::sync::Arc;
+use std::sync::{Arc, Mutex};
 
 /// How the tree trades accuracy for speed.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
@@ -81,6 +82,9 @@ struct Structure {
     order: Vec<usize>,
     /// Leaf node indices, in breadth-first order (not that of their ranges).
     leaves: Vec<usize>,
+    /// Indices into `leaves` in the order of the leaves' ranges: the runs
+    /// of leaves shared among ranks ([`crate::ranks`]).
+    leaves_by_position: Vec<usize>,
     /// The node ranges of each depth, and every node's parent.
     levels: Vec<(usize, usize)>,
     parent: Vec<u32>,
@@ -114,6 +118,10 @@ pub struct TreeMobility {
     source_blocks: Arc<Vec<SourceBlock>>,
     /// Overlapping pairs, by sorted index: summed with the exact forms.
     overlaps: Arc<OverlapLists>,
+    /// Under `mpirun`, the leaves of each rank, cut at the first shared
+    /// product and kept by the refits, whose leaves are the same
+    /// ([`crate::ranks`]).
+    shares: Arc<Mutex<Option<Shares>>>,
 }
 
 /// A target's velocity and angular velocity.
@@ -156,6 +164,8 @@ impl TreeMobility {
             has_local[k] = e > s || (k > 0 && has_local[parent[k] as usize]);
         }
         let (block_ranges, slots) = leaf_layout(&nodes, &leaves);
+        let mut leaves_by_position: Vec<usize> = (0..leaves.len()).collect();
+        leaves_by_position.sort_unstable_by_key(|&l| nodes[leaves[l]].start);
         let source_blocks = pack_sources(&slots, &x, &a);
         Self {
             blocks,
@@ -163,6 +173,7 @@ impl TreeMobility {
             structure: Arc::new(Structure {
                 order,
                 leaves,
+                leaves_by_position,
                 levels,
                 parent,
                 has_local,
@@ -176,6 +187,7 @@ impl TreeMobility {
             nodes: Arc::new(nodes),
             source_blocks: Arc::new(source_blocks),
             overlaps: Arc::new(overlaps),
+            shares: Arc::default(),
         }
     }
 
@@ -217,6 +229,7 @@ impl TreeMobility {
             x: Arc::new(x),
             a: Arc::new(a),
             nodes: Arc::new(nodes),
+            shares: Arc::clone(&self.shares),
         }
     }
 
@@ -238,6 +251,7 @@ impl TreeMobility {
             nodes: Arc::clone(&self.nodes),
             source_blocks: Arc::clone(&self.source_blocks),
             overlaps: Arc::clone(&self.overlaps),
+            shares: Arc::clone(&self.shares),
         }
     }
 
