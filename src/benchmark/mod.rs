@@ -9,6 +9,7 @@ pub mod floor;
 pub mod hard;
 pub mod long_runs;
 pub mod python;
+pub mod ranks;
 pub mod report;
 pub mod resistance;
 pub mod scaling;

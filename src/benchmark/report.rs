@@ -73,6 +73,9 @@ pub struct Sets {
     pub cluster_sparse: usize,
     /// Sizes of the floor's direct-sum products.
     pub floor_sizes: Vec<usize>,
+    /// The ranks' strong scaling: spheres of the solves, of the resistance
+    /// solve and of the run.
+    pub ranks_sizes: (usize, usize, usize),
     pub stokes: Vec<f64>,
     /// scipy LU sizes, numpy direct-sum sizes, FMM3D sizes (among
     /// `tree_sizes`).
@@ -128,6 +131,7 @@ impl Sets {
             inertial_runs: vec![(10_000, 1.0, 1e-3)],
             cluster_sparse: 99_000,
             floor_sizes: vec![2_000, 8_000, 20_000],
+            ranks_sizes: (20_000, 5_000, 2_000),
             stokes: vec![1e-6, 1e-3, 1e-1, 1.0, 10.0],
             python_lu: vec![3000, 6000],
             python_direct: vec![1000, 5000],
@@ -174,6 +178,7 @@ impl Sets {
             inertial_runs: vec![(1_000, 0.5, 1e-3)],
             cluster_sparse: 19_000,
             floor_sizes: vec![500, 2_000],
+            ranks_sizes: (2_000, 500, 200),
             stokes: vec![1e-3, 1.0],
             python_lu: vec![1000],
             python_direct: vec![1000],
@@ -263,6 +268,7 @@ pub enum Section {
     LongRuns,
     Hard,
     Floor,
+    Ranks,
 }
 
 impl Section {
@@ -319,6 +325,7 @@ pub fn write(
         Some(Section::LongRuns) => long_runs_section(&mut r, sets, machine, work)?,
         Some(Section::Hard) => hard_section(&mut r, sets),
         Some(Section::Floor) => floor_section(&mut r, sets),
+        Some(Section::Ranks) => ranks_section(&mut r, sets, work)?,
         None => {
             resistance_section(&mut r, sets, machine)?;
             let (tree, at_accuracy) = accuracy_section(&mut r, sets)?;
@@ -326,6 +333,7 @@ pub fn write(
             long_runs_section(&mut r, sets, machine, work)?;
             hard_section(&mut r, sets);
             floor_section(&mut r, sets);
+            ranks_section(&mut r, sets, work)?;
             python_section(&mut r, sets, machine, work, python, &tree, &at_accuracy)?;
         }
     }
@@ -1259,6 +1267,66 @@ fn floor_section(r: &mut Report, sets: &Sets) {
         ],
         &rows,
     );
+}
+
+fn ranks_section(r: &mut Report, sets: &Sets, work: &Path) -> Result<(), Error> {
+    r.section("Ranks: the same commands under mpirun");
+    let (n, n_resistance, n_run) = sets.ranks_sizes;
+    let Some(rows) = super::ranks::ranks_rows(work, n, n_resistance, n_run)? else {
+        r.text(
+            "Not measured: this binary was built without `--features mpi`, or `mpirun` \
+             is not on the PATH.",
+        );
+        return Ok(());
+    };
+    r.text(
+        "The same `sediment solve` or `sediment run` on one process with 2 threads and \
+         under `mpirun` with one thread per rank (docs/MODEL.md §12; 3 and 4 ranks \
+         oversubscribe the 2 cores), the fastest of 2 alternating repeats. Clouds of \
+         unit spheres at volume fraction 10%; the resistance problem moves every \
+         sphere down at unit speed. `wall` is the whole command, MPI's start-up \
+         included; `set-up` and `solve` are the summary's (for the run, `solve` is \
+         its wall time); `gather` is rank 0's time in the gathers, waiting for the \
+         slowest rank included; `vs 1 process` is the relative 2-norm difference of \
+         the answer (velocities, forces, trajectory) from the one process's (0: \
+         bitwise equal), so every row is at equal error; `ratio` is the wall time and \
+         `compute ratio` the set-up and solve against the first row's.",
+    );
+    let mut table = Vec::new();
+    let (mut first_wall, mut first_compute) = (f64::NAN, f64::NAN);
+    let zero_or = |v: f64, text: String| if v == 0.0 { "0".into() } else { text };
+    for row in &rows {
+        let compute = row.setup_seconds + row.solve_seconds;
+        if row.layout.ranks == 0 {
+            (first_wall, first_compute) = (row.wall_seconds, compute);
+        }
+        table.push(vec![
+            row.case.clone(),
+            row.layout.name(),
+            secs(row.wall_seconds),
+            secs(row.setup_seconds),
+            secs(row.solve_seconds),
+            zero_or(row.communication_seconds, secs(row.communication_seconds)),
+            zero_or(row.difference, format!("{:.0e}", row.difference)),
+            format!("{:.2}", row.wall_seconds / first_wall),
+            format!("{:.2}", compute / first_compute),
+        ]);
+    }
+    r.table(
+        &[
+            "case",
+            "processes",
+            "wall s",
+            "set-up s",
+            "solve s",
+            "gather s",
+            "vs 1 process",
+            "ratio",
+            "compute ratio",
+        ],
+        &table,
+    );
+    Ok(())
 }
 
 fn hard_section(r: &mut Report, sets: &Sets) {
