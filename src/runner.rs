@@ -106,7 +106,9 @@ pub fn run(request: &RunRequest, observer: &mut dyn Observer) -> Result<serde_js
     // The directory is proved writable and locked before the operator's
     // set-up, which may take long.
     let dir = writes.then(|| prepare_dir(&request.out).and_then(|()| lock_dir(&request.out)));
-    let simulation = Simulation::new(&scene, Model::choose(&scene), options)?;
+    // Every rank builds the operator, its accuracy control shared.
+    let simulation =
+        ranks::distributed(|| Simulation::new(&scene, Model::choose(&scene), options))?;
     let digest = run_fingerprint(request, &simulation)?;
     let set_up = || -> Result<_, Error> {
         let Some(dir) = dir else {

@@ -273,3 +273,51 @@ fn numbers(path: &Path) -> Result<Vec<f64>, Error> {
         .filter_map(|v| v.parse().ok())
         .collect())
 }
+
+/// What of a tree solve every rank repeats, measured on one thread in this
+/// process: the set-up (build and accuracy control) and a product's
+/// multipoles are replicated, its local expansions in part (the cells
+/// above each rank's leaves), its leaves' sums are shared.
+pub struct Replicated {
+    pub setup_seconds: f64,
+    pub stages: sediment::operator::StageSeconds,
+}
+
+impl Replicated {
+    /// The share of one solve (set-up and one product) that every rank
+    /// repeats, counting the local expansions as shared.
+    pub fn fraction(&self) -> f64 {
+        let s = &self.stages;
+        let replicated = self.setup_seconds + s.multipoles;
+        replicated / (replicated + s.locals + s.leaves)
+    }
+
+    /// Amdahl's bound on the speed-up of `ranks` ranks over one.
+    pub fn bound(&self, ranks: usize) -> f64 {
+        let f = self.fraction();
+        1.0 / (f + (1.0 - f) / ranks as f64)
+    }
+}
+
+/// [`Replicated`] for the bench cloud of `n` at volume fraction 10%,
+/// settling loads, the tree at `accuracy`, one thread.
+pub fn replicated(n: usize, accuracy: f64) -> Result<Replicated, Error> {
+    use sediment::operator::Blocks;
+    use sediment::operator::far_field::tree_for_accuracy;
+    let p = cloud(n, 0.1, 3).particles;
+    let blocks = Blocks::Translation;
+    let mut settling = vec![0.0; 3 * n];
+    for k in 0..n {
+        settling[3 * k + 2] = -1.0;
+    }
+    let (measured, _) = sediment::threads::with_threads("threads", Some(1), || {
+        let clock = Instant::now();
+        let (tree, _) = tree_for_accuracy(&p, blocks, accuracy, &[&settling], String::new());
+        let setup_seconds = clock.elapsed().as_secs_f64();
+        Replicated {
+            setup_seconds,
+            stages: tree.stage_seconds(&settling),
+        }
+    })?;
+    Ok(measured)
+}

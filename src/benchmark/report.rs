@@ -76,6 +76,8 @@ pub struct Sets {
     /// The ranks' strong scaling: spheres of the solves, of the resistance
     /// solve and of the run.
     pub ranks_sizes: (usize, usize, usize),
+    /// Sizes of the tree solves whose replicated share is measured.
+    pub ranks_replicated: Vec<usize>,
     pub stokes: Vec<f64>,
     /// scipy LU sizes, numpy direct-sum sizes, FMM3D sizes (among
     /// `tree_sizes`).
@@ -132,6 +134,7 @@ impl Sets {
             cluster_sparse: 99_000,
             floor_sizes: vec![2_000, 8_000, 20_000],
             ranks_sizes: (20_000, 5_000, 2_000),
+            ranks_replicated: vec![20_000, 100_000],
             stokes: vec![1e-6, 1e-3, 1e-1, 1.0, 10.0],
             python_lu: vec![3000, 6000],
             python_direct: vec![1000, 5000],
@@ -179,6 +182,7 @@ impl Sets {
             cluster_sparse: 19_000,
             floor_sizes: vec![500, 2_000],
             ranks_sizes: (2_000, 500, 200),
+            ranks_replicated: vec![2_000],
             stokes: vec![1e-3, 1.0],
             python_lu: vec![1000],
             python_direct: vec![1000],
@@ -1323,6 +1327,46 @@ fn ranks_section(r: &mut Report, sets: &Sets, work: &Path) -> Result<(), Error> 
             "vs 1 process",
             "ratio",
             "compute ratio",
+        ],
+        &table,
+    );
+    r.text(
+        "What every rank repeats: a tree solve (set-up and one product) on one thread \
+         of this process, settling loads, translation. The set-up (the tree's build \
+         and its accuracy control) and the product's multipoles (P2M, M2M) are \
+         replicated; the local expansions (M2L, L2L) are computed by each rank for the \
+         cells above its own leaves, counted here as shared; the leaves' sums (L2P, \
+         near field) are shared. `replicated` is the first two's share of the solve, \
+         and the bounds are Amdahl's on the speed-up of 2 and 8 ranks over one.",
+    );
+    let mut table = Vec::new();
+    for &n in &sets.ranks_replicated {
+        for accuracy in [1e-3, 1e-6] {
+            let m = super::ranks::replicated(n, accuracy)?;
+            table.push(vec![
+                n.to_string(),
+                format!("{accuracy:.0e}"),
+                secs(m.setup_seconds),
+                secs(m.stages.multipoles),
+                secs(m.stages.locals),
+                secs(m.stages.leaves),
+                format!("{:.0}%", 100.0 * m.fraction()),
+                format!("{:.2}", m.bound(2)),
+                format!("{:.2}", m.bound(8)),
+            ]);
+        }
+    }
+    r.table(
+        &[
+            "spheres",
+            "asked",
+            "set-up s",
+            "multipoles s",
+            "locals s",
+            "leaves s",
+            "replicated",
+            "bound, 2 ranks",
+            "bound, 8 ranks",
         ],
         &table,
     );

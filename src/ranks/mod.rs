@@ -188,3 +188,21 @@ impl RanksReport {
         }
     }
 }
+
+/// `compute` of this rank's run of `units` units cut evenly, gathered:
+/// every rank gets the values of every unit, in order. `values(range)` is
+/// the number of values of a range of units. For work done once (the
+/// accuracy control's samples), with no measured balance to keep.
+pub(crate) fn gather_evenly(
+    team: &dyn Collective,
+    units: usize,
+    values: impl Fn(std::ops::Range<usize>) -> usize,
+    compute: impl FnOnce(std::ops::Range<usize>) -> Vec<f64>,
+) -> Vec<f64> {
+    let mut shares = Shares::new(vec![1.0; units], team.size());
+    let mut all = Vec::with_capacity(values(0..units));
+    share_product(team, &mut shares, values, compute, |_, v| {
+        all.extend_from_slice(v)
+    });
+    all
+}

@@ -261,20 +261,57 @@ impl TreeMobility {
         let mut wanted: Vec<usize> = targets.iter().map(|&k| leaf_of(sorted[k])).collect();
         wanted.sort_unstable();
         wanted.dedup();
-        let mut needed = vec![false; self.nodes.len()];
-        for &l in &wanted {
-            let mut k = self.structure.leaves[l];
-            while !needed[k] {
-                needed[k] = true;
-                k = self.structure.parent[k] as usize;
-            }
-        }
         let multipoles = self.multipoles(&load);
-        let locals = self.locals(&multipoles, Some(&needed));
-        let sums: Vec<Vec<Sums>> = wanted
-            .par_iter()
-            .map(|&l| leaf_sums(self, l, &load, &locals))
-            .collect();
+        // The local expansions of the cells above `leaves`, and their sums.
+        let leaf_sums_of = |leaves: &[usize]| -> Vec<Vec<Sums>> {
+            let mut needed = vec![false; self.nodes.len()];
+            for &l in leaves {
+                let mut k = self.structure.leaves[l];
+                while !needed[k] {
+                    needed[k] = true;
+                    k = self.structure.parent[k] as usize;
+                }
+            }
+            let locals = self.locals(&multipoles, Some(&needed));
+            leaves
+                .par_iter()
+                .map(|&l| leaf_sums(self, l, &load, &locals))
+                .collect()
+        };
+        let size = |l: usize| {
+            let node = &self.nodes[self.structure.leaves[l]];
+            node.end - node.start
+        };
+        let sums: Vec<Vec<Sums>> = match ranks::sharing() {
+            None => leaf_sums_of(&wanted),
+            // Under `mpirun`, each rank sums a run of the wanted leaves.
+            Some(team) => {
+                let all = ranks::gather_evenly(
+                    team,
+                    wanted.len(),
+                    |run| 6 * wanted[run].iter().map(|&l| size(l)).sum::<usize>(),
+                    |run| {
+                        let sums = leaf_sums_of(&wanted[run]);
+                        sums.iter()
+                            .flatten()
+                            .flat_map(|(u, w)| u.iter().chain(w).copied())
+                            .collect()
+                    },
+                );
+                let mut at = 0;
+                wanted
+                    .iter()
+                    .map(|&l| {
+                        let leaf = all[at..at + 6 * size(l)]
+                            .chunks_exact(6)
+                            .map(|v| ([v[0], v[1], v[2]], [v[3], v[4], v[5]]))
+                            .collect();
+                        at += 6 * size(l);
+                        leaf
+                    })
+                    .collect()
+            }
+        };
         targets
             .iter()
             .map(|&k| {
@@ -320,10 +357,25 @@ impl TreeMobility {
             sorted[k] = i;
         }
         let sorted: Vec<usize> = targets.iter().map(|&k| sorted[k]).collect();
-        sorted
-            .par_chunks(TARGETS_PER_TASK)
-            .flat_map_iter(|chunk| exact_sums(self, chunk, &load))
-            .collect()
+        let exact = |sorted: &[usize]| -> Vec<[f64; 6]> {
+            sorted
+                .par_chunks(TARGETS_PER_TASK)
+                .flat_map_iter(|chunk| exact_sums(self, chunk, &load))
+                .collect()
+        };
+        match ranks::sharing() {
+            None => exact(&sorted),
+            // Under `mpirun`, each rank sums a run of the targets.
+            Some(team) => ranks::gather_evenly(
+                team,
+                sorted.len(),
+                |run| 6 * run.len(),
+                |run| exact(&sorted[run]).concat(),
+            )
+            .chunks_exact(6)
+            .map(|v| [v[0], v[1], v[2], v[3], v[4], v[5]])
+            .collect(),
+        }
     }
 
     /// The exact, overlap-aware pair blocks of source `j` at target `xi`.
