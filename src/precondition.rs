@@ -33,6 +33,7 @@ use crate::kernel::wall::{WallPair, wall_blocks};
 use crate::neighbors::OverlapLists;
 use crate::operator::{Blocks, DenseMobility};
 use crate::particles::Particles;
+use crate::ranks;
 use crate::simd::{Vector, WIDTH, dispatched};
 use crate::solver::{Diagonal, Preconditioner};
 use faer::linalg::solvers::{Llt, Solve};
@@ -218,7 +219,8 @@ fn pack_group(p: &Particles, members: &[usize]) -> Vec<GroupBlock> {
 
 /// `E = Zᵀ M^tt Z`: the 3 × 3 blocks `Σ_{i∈a, j∈b} M^tt_ij`, self terms
 /// included, one pass over all pairs in parallel over groups of targets
-/// (each task owns its block row, summed in a fixed order). Apart pairs run
+/// (each task owns its block row, summed in a fixed order; under `mpirun`
+/// each rank a run of the groups, [`crate::ranks`]). Apart pairs run
 /// through the far form [`kernel::far`] a vector of sources at a time
 /// (overlapping pairs masked, as in the direct sum), overlapping pairs and
 /// the self terms through their exact forms.
@@ -230,34 +232,50 @@ fn coarse_mobility(p: &Particles, group: &[usize], groups: usize) -> Mat<f64> {
     let sources: Vec<Vec<GroupBlock>> = members.iter().map(|m| pack_group(p, m)).collect();
     let overlaps = OverlapLists::new(p);
     let dim = 3 * groups;
-    let rows: Vec<Vec<f64>> = members
-        .par_iter()
-        .map(|targets| {
-            // Row block of this group: 3 rows × dim columns, row-major.
-            let mut row = vec![0.0; 3 * dim];
-            coarse_row(p, targets, &sources, &mut row);
-            for &i in targets {
-                let (xi, ai) = (p.centre(i), p.radius[i]);
+    let row_of = |targets: &Vec<usize>| {
+        // Row block of this group: 3 rows × dim columns, row-major.
+        let mut row = vec![0.0; 3 * dim];
+        coarse_row(p, targets, &sources, &mut row);
+        for &i in targets {
+            let (xi, ai) = (p.centre(i), p.radius[i]);
+            for a in 0..3 {
+                row[a * dim + 3 * group[i] + a] += kernel::self_translation(ai);
+            }
+            for &j in overlaps.partners(i) {
+                let d = xi - p.centre(j);
+                let r = d.norm();
+                let rhat = if r > 0.0 { d / r } else { d };
+                let c = kernel::pair(r, ai, p.radius[j]);
+                let col = 3 * group[j];
                 for a in 0..3 {
-                    row[a * dim + 3 * group[i] + a] += kernel::self_translation(ai);
-                }
-                for &j in overlaps.partners(i) {
-                    let d = xi - p.centre(j);
-                    let r = d.norm();
-                    let rhat = if r > 0.0 { d / r } else { d };
-                    let c = kernel::pair(r, ai, p.radius[j]);
-                    let col = 3 * group[j];
-                    for a in 0..3 {
-                        for b in 0..3 {
-                            let iso = if a == b { c.tt_iso } else { 0.0 };
-                            row[a * dim + col + b] += iso + c.tt_dyad * rhat[a] * rhat[b];
-                        }
+                    for b in 0..3 {
+                        let iso = if a == b { c.tt_iso } else { 0.0 };
+                        row[a * dim + col + b] += iso + c.tt_dyad * rhat[a] * rhat[b];
                     }
                 }
             }
-            row
-        })
-        .collect();
+        }
+        row
+    };
+    let rows: Vec<Vec<f64>> = match ranks::sharing() {
+        None => members.par_iter().map(row_of).collect(),
+        // Under `mpirun`, each rank sums a run of the groups' rows.
+        Some(team) => ranks::gather_evenly(
+            team,
+            groups,
+            |run| 3 * dim * run.len(),
+            |run| {
+                members[run]
+                    .par_iter()
+                    .map(row_of)
+                    .collect::<Vec<_>>()
+                    .concat()
+            },
+        )
+        .chunks_exact(3 * dim)
+        .map(<[f64]>::to_vec)
+        .collect(),
+    };
     Mat::from_fn(dim, dim, |r, c| rows[r / 3][(r % 3) * dim + c])
 }
 
