@@ -292,6 +292,14 @@ impl Replicated {
         replicated / (replicated + s.locals + s.leaves)
     }
 
+    /// The share of one product alone that every rank repeats (its
+    /// multipoles): what counts where one set-up serves many products (a
+    /// run, GMRES).
+    pub fn product_fraction(&self) -> f64 {
+        let s = &self.stages;
+        s.multipoles / (s.multipoles + s.locals + s.leaves)
+    }
+
     /// Amdahl's bound on the speed-up of `ranks` ranks over one.
     pub fn bound(&self, ranks: usize) -> f64 {
         let f = self.fraction();

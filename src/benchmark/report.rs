@@ -1337,12 +1337,16 @@ fn ranks_section(r: &mut Report, sets: &Sets, work: &Path) -> Result<(), Error> 
          replicated; the local expansions (M2L, L2L) are computed by each rank for the \
          cells above its own leaves, counted here as shared; the leaves' sums (L2P, \
          near field) are shared. `replicated` is the first two's share of the solve, \
-         and the bounds are Amdahl's on the speed-up of 2 and 8 ranks over one.",
+         `of a product` the multipoles' share of one product alone (what counts where \
+         one set-up serves many products: GMRES, a run), and the bounds are Amdahl's \
+         on the speed-up of a solve on 2 and 8 ranks over one.",
     );
     let mut table = Vec::new();
+    let mut worst_replicated: Option<(usize, f64, super::ranks::Replicated)> = None;
     for &n in &sets.ranks_replicated {
         for accuracy in [1e-3, 1e-6] {
             let m = super::ranks::replicated(n, accuracy)?;
+            let fraction = m.fraction();
             table.push(vec![
                 n.to_string(),
                 format!("{accuracy:.0e}"),
@@ -1351,9 +1355,16 @@ fn ranks_section(r: &mut Report, sets: &Sets, work: &Path) -> Result<(), Error> 
                 secs(m.stages.locals),
                 secs(m.stages.leaves),
                 format!("{:.0}%", 100.0 * m.fraction()),
+                format!("{:.0}%", 100.0 * m.product_fraction()),
                 format!("{:.2}", m.bound(2)),
                 format!("{:.2}", m.bound(8)),
             ]);
+            if worst_replicated
+                .as_ref()
+                .is_none_or(|w| fraction > w.2.fraction())
+            {
+                worst_replicated = Some((n, accuracy, m));
+            }
         }
     }
     r.table(
@@ -1365,11 +1376,36 @@ fn ranks_section(r: &mut Report, sets: &Sets, work: &Path) -> Result<(), Error> 
             "locals s",
             "leaves s",
             "replicated",
+            "of a product",
             "bound, 2 ranks",
             "bound, 8 ranks",
         ],
         &table,
     );
+    if let Some(worst) = worst_replicated {
+        let _ = write!(
+            r.md,
+            "So the replicated work, not the gathers (the `gather` column above: \
+             6N numbers per product, 0.5 MB at 10⁴ spheres), is what stops the \
+             ranks' speed-up: at {} spheres asked {:.0e}, {:.0}% of a tree solve is \
+             repeated by every rank, and no number of ranks makes it more than {:.1}× \
+             faster than one (8 ranks: {:.2}×). A distributed tree — each rank owning a \
+             spatial domain of the Morton order, building only its part of the tree and \
+             its multipoles, and receiving from the others the multipoles of the cells \
+             its own cells convert (the locally essential tree, as kifmm and PVFMM \
+             exchange it) — would share the set-up and the multipoles as the leaves are \
+             shared today, leaving the exchange of those multipoles (a surface's worth \
+             of cells per rank) as the communication; it would also divide the memory, \
+             where today every rank holds every sphere (56 bytes each: 56 MB at 10⁶) \
+             and the whole tree. Replicated GMRES (O(N·m) vector work per iteration, \
+             m the Krylov dimension) is the next limit after those.\n\n",
+            worst.0,
+            worst.1,
+            100.0 * worst.2.fraction(),
+            1.0 / worst.2.fraction(),
+            worst.2.bound(8),
+        );
+    }
     Ok(())
 }
 
