@@ -107,45 +107,41 @@ fn cases(work: &Path, n: usize, n_resistance: usize, n_run: usize) -> Result<Vec
         scene(n_resistance, true)?,
         scene(n_run, false)?,
     );
-    let words = |v: &[&str]| v.iter().map(|s| s.to_string()).collect::<Vec<_>>();
-    let path = |p: &Path| p.display().to_string();
+    // `sediment COMMAND SCENE FLAGS…`, a run when COMMAND is `run`.
+    let case = |name: String, command: &str, scene: &Path, flags: &[&str]| Case {
+        name,
+        args: [command.to_string(), scene.display().to_string()]
+            .into_iter()
+            .chain(flags.iter().map(|f| f.to_string()))
+            .collect(),
+        run: command == "run",
+    };
+    let exact = ["--far-field", "exact"];
     Ok(vec![
-        Case {
-            name: format!("solve, {n} spheres, exact sums"),
-            args: [
-                vec!["solve".into(), path(&solve)],
-                words(&["--far-field", "exact"]),
-            ]
-            .concat(),
-            run: false,
-        },
-        Case {
-            name: format!("solve, {n} spheres, tree at 1e-3"),
-            args: [
-                vec!["solve".into(), path(&solve)],
-                words(&["--far-field", "tree", "--accuracy", "1e-3"]),
-            ]
-            .concat(),
-            run: false,
-        },
-        Case {
-            name: format!("resistance, {n_resistance} spheres, GMRES on exact sums"),
-            args: [
-                vec!["solve".into(), path(&resistance)],
-                words(&["--problem", "resistance", "--far-field", "exact"]),
-            ]
-            .concat(),
-            run: false,
-        },
-        Case {
-            name: format!("run to t = 0.2, {n_run} spheres, exact sums"),
-            args: [
-                vec!["run".into(), path(&run)],
-                words(&["--far-field", "exact"]),
-            ]
-            .concat(),
-            run: true,
-        },
+        case(
+            format!("solve, {n} spheres, exact sums"),
+            "solve",
+            &solve,
+            &exact,
+        ),
+        case(
+            format!("solve, {n} spheres, tree at 1e-3"),
+            "solve",
+            &solve,
+            &["--far-field", "tree", "--accuracy", "1e-3"],
+        ),
+        case(
+            format!("resistance, {n_resistance} spheres, GMRES on exact sums"),
+            "solve",
+            &resistance,
+            &["--problem", "resistance", "--far-field", "exact"],
+        ),
+        case(
+            format!("run to t = 0.2, {n_run} spheres, exact sums"),
+            "run",
+            &run,
+            &exact,
+        ),
     ])
 }
 
