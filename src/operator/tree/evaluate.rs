@@ -72,10 +72,7 @@ impl TreeMobility {
         output: &mut [f64],
     ) {
         let s = &self.structure;
-        let size = |l: usize| {
-            let node = &self.nodes[s.leaves[l]];
-            node.end - node.start
-        };
+        let size = |l: usize| self.leaf_len(l);
         let by_position = &s.leaves_by_position;
         let mut shares = self.shares.lock().unwrap_or_else(|e| e.into_inner());
         let shares = shares.get_or_insert_with(|| {
@@ -92,37 +89,33 @@ impl TreeMobility {
         let values =
             |units: Range<usize>| 6 * by_position[units].iter().map(|&l| size(l)).sum::<usize>();
         let compute = |units: Range<usize>| {
-            let mine = &by_position[units];
-            let mut needed = vec![false; self.nodes.len()];
-            for &l in mine {
-                let mut k = s.leaves[l];
-                while !needed[k] {
-                    needed[k] = true;
-                    k = s.parent[k] as usize;
-                }
-            }
-            let locals = self.locals(multipoles, Some(&needed));
-            let sums: Vec<Vec<Sums>> = mine
-                .par_iter()
-                .map(|&l| leaf_sums(self, l, load, &locals))
-                .collect();
-            sums.iter()
-                .flatten()
-                .flat_map(|(u, w)| u.iter().chain(w).copied())
-                .collect()
+            flatten(&self.sums_of_leaves(&by_position[units], load, multipoles))
         };
         let unpack = |units: Range<usize>, values: &[f64]| {
             let mut at = 0;
             for &l in &by_position[units] {
-                let sums = values[at..at + 6 * size(l)]
-                    .chunks_exact(6)
-                    .map(|v| ([v[0], v[1], v[2]], [v[3], v[4], v[5]]));
-                self.scatter(l, sums, output);
+                self.scatter(l, unflatten(&values[at..at + 6 * size(l)]), output);
                 at += 6 * size(l);
             }
         };
         ranks::share_product(team, shares, values, compute, unpack);
     }
+}
+
+/// Leaves' sums as the values a gather carries: per target its velocity,
+/// then its angular velocity.
+fn flatten(sums: &[Vec<Sums>]) -> Vec<f64> {
+    sums.iter()
+        .flatten()
+        .flat_map(|(u, w)| u.iter().chain(w).copied())
+        .collect()
+}
+
+/// The sums of `values` laid out by [`flatten`].
+fn unflatten(values: &[f64]) -> impl Iterator<Item = Sums> + '_ {
+    values
+        .chunks_exact(6)
+        .map(|v| ([v[0], v[1], v[2]], [v[3], v[4], v[5]]))
 }
 
 /// The seconds of a product's stages ([`TreeMobility::stage_seconds`]).
@@ -225,6 +218,35 @@ impl TreeMobility {
         m
     }
 
+    /// The number of targets of leaf `l`.
+    fn leaf_len(&self, l: usize) -> usize {
+        let node = &self.nodes[self.structure.leaves[l]];
+        node.end - node.start
+    }
+
+    /// The sums of the targets of `leaves`, from the local expansions of
+    /// their cells and those cells' ancestors alone.
+    fn sums_of_leaves(
+        &self,
+        leaves: &[usize],
+        load: &Prepared,
+        multipoles: &[Lanes],
+    ) -> Vec<Vec<Sums>> {
+        let mut needed = vec![false; self.nodes.len()];
+        for &l in leaves {
+            let mut k = self.structure.leaves[l];
+            while !needed[k] {
+                needed[k] = true;
+                k = self.structure.parent[k] as usize;
+            }
+        }
+        let locals = self.locals(multipoles, Some(&needed));
+        leaves
+            .par_iter()
+            .map(|&l| leaf_sums(self, l, load, &locals))
+            .collect()
+    }
+
     /// Every cell's local expansion (those of `needed` alone, if given),
     /// parents before children: the parent's translated here plus the far
     /// cells' reduced multipoles converted.
@@ -262,50 +284,22 @@ impl TreeMobility {
         wanted.sort_unstable();
         wanted.dedup();
         let multipoles = self.multipoles(&load);
-        // The local expansions of the cells above `leaves`, and their sums.
-        let leaf_sums_of = |leaves: &[usize]| -> Vec<Vec<Sums>> {
-            let mut needed = vec![false; self.nodes.len()];
-            for &l in leaves {
-                let mut k = self.structure.leaves[l];
-                while !needed[k] {
-                    needed[k] = true;
-                    k = self.structure.parent[k] as usize;
-                }
-            }
-            let locals = self.locals(&multipoles, Some(&needed));
-            leaves
-                .par_iter()
-                .map(|&l| leaf_sums(self, l, &load, &locals))
-                .collect()
-        };
-        let size = |l: usize| {
-            let node = &self.nodes[self.structure.leaves[l]];
-            node.end - node.start
-        };
+        let size = |l: usize| self.leaf_len(l);
         let sums: Vec<Vec<Sums>> = match ranks::sharing() {
-            None => leaf_sums_of(&wanted),
+            None => self.sums_of_leaves(&wanted, &load, &multipoles),
             // Under `mpirun`, each rank sums a run of the wanted leaves.
             Some(team) => {
                 let all = ranks::gather_evenly(
                     team,
                     wanted.len(),
                     |run| 6 * wanted[run].iter().map(|&l| size(l)).sum::<usize>(),
-                    |run| {
-                        let sums = leaf_sums_of(&wanted[run]);
-                        sums.iter()
-                            .flatten()
-                            .flat_map(|(u, w)| u.iter().chain(w).copied())
-                            .collect()
-                    },
+                    |run| flatten(&self.sums_of_leaves(&wanted[run], &load, &multipoles)),
                 );
                 let mut at = 0;
                 wanted
                     .iter()
                     .map(|&l| {
-                        let leaf = all[at..at + 6 * size(l)]
-                            .chunks_exact(6)
-                            .map(|v| ([v[0], v[1], v[2]], [v[3], v[4], v[5]]))
-                            .collect();
+                        let leaf = unflatten(&all[at..at + 6 * size(l)]).collect();
                         at += 6 * size(l);
                         leaf
                     })
