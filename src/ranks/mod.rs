@@ -7,7 +7,7 @@
 //! whichever rank computes it, so the results are those of one process.
 //!
 //! The library knows ranks only through [`Collective`]; the `mpi` feature's
-//! [`mpi::World`] is its implementation over MPI. Products are shared only
+//! `mpi::World` is its implementation over MPI. Products are shared only
 //! on a thread that asked for it with [`distributed`] (the `solve` and `run`
 //! commands do), so that operators applied from anywhere else — concurrent
 //! tasks of a pool, the Python module — never enter a collective the other
