@@ -76,14 +76,9 @@ impl TreeMobility {
         let by_position = &s.leaves_by_position;
         let mut shares = self.shares.lock().unwrap_or_else(|e| e.into_inner());
         let shares = shares.get_or_insert_with(|| {
-            let work = by_position.iter().map(|&l| {
-                let (b, e) = s.lists.near_ranges[s.leaves[l]];
-                let near: usize = s.lists.near[b as usize..e as usize]
-                    .iter()
-                    .map(|&j| self.nodes[j as usize].end - self.nodes[j as usize].start)
-                    .sum();
-                (size(l) * (near + self.plan.len())) as f64
-            });
+            let work = by_position
+                .iter()
+                .map(|&l| (size(l) * (self.near_sources(s.leaves[l]) + self.plan.len())) as f64);
             Shares::new(work.collect(), team.size())
         });
         let values =

@@ -299,6 +299,17 @@ pub struct TreeCounts {
 }
 
 impl TreeMobility {
+    /// The spheres of the near leaves of leaf node `k`: the sources each of
+    /// its targets sums pair by pair.
+    fn near_sources(&self, k: usize) -> usize {
+        let s = &self.structure;
+        let (b, e) = s.lists.near_ranges[k];
+        s.lists.near[b as usize..e as usize]
+            .iter()
+            .map(|&j| self.nodes[j as usize].end - self.nodes[j as usize].start)
+            .sum()
+    }
+
     /// The work of one product.
     pub fn counts(&self) -> TreeCounts {
         let s = &self.structure;
@@ -306,14 +317,7 @@ impl TreeMobility {
         let near_pairs = s
             .leaves
             .iter()
-            .map(|&k| {
-                let (b, e) = s.lists.near_ranges[k];
-                let sources: usize = s.lists.near[b as usize..e as usize]
-                    .iter()
-                    .map(|&j| size(j as usize))
-                    .sum();
-                sources * size(k)
-            })
+            .map(|&k| self.near_sources(k) * size(k))
             .sum();
         TreeCounts {
             cells: self.nodes.len(),
