@@ -1,5 +1,6 @@
-//! Pairs of overlapping spheres, found with an R*-tree (rstar), never by
-//! testing all N² pairs, the spheres' queries in parallel.
+//! Pairs of overlapping spheres, never by testing all N² pairs: a grid of
+//! cells where the spheres fill their bounding box, an R*-tree (rstar)
+//! where they do not, the spheres' searches in parallel.
 
 use crate::particles::Particles;
 use rayon::prelude::*;
@@ -20,38 +21,195 @@ pub struct Overlap {
 
 type Indexed = GeomWithData<[f64; 3], usize>;
 
-/// All pairs with `r < reach (a_i + a_j)`, sorted by `(i, j)`.
+/// All pairs with `r < reach (a_i + a_j)`, sorted by `(i, j)`: from a grid
+/// of cells where the spheres fill their bounding box ([`CellGrid`]), else
+/// from an R*-tree.
 pub fn overlapping_pairs(p: &Particles, reach: f64) -> Vec<Overlap> {
+    let mut pairs = match CellGrid::new(p, reach) {
+        Some(grid) => grid.overlapping_pairs(reach),
+        None => rtree_pairs(p, reach),
+    };
+    pairs.par_sort_unstable_by_key(|o| (o.i, o.j));
+    pairs
+}
+
+/// Whether `i < j` overlap by `r < reach (a_i + a_j)`, and their distance:
+/// the same predicate, evaluated the same way, as the direct sum's mask, so
+/// that the two agree on every pair to the last bit.
+#[inline]
+fn overlap(
+    i: usize,
+    xi: [f64; 3],
+    ai: f64,
+    j: usize,
+    xj: [f64; 3],
+    aj: f64,
+    reach: f64,
+) -> Option<Overlap> {
+    let d = [xi[0] - xj[0], xi[1] - xj[1], xi[2] - xj[2]];
+    let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+    let contact = reach * (ai + aj);
+    (j > i && r2 < contact * contact).then(|| Overlap {
+        i,
+        j,
+        distance: r2.sqrt(),
+    })
+}
+
+/// One R*-tree query per sphere, in parallel: for scenes whose spheres
+/// leave most of their bounding box empty.
+fn rtree_pairs(p: &Particles, reach: f64) -> Vec<Overlap> {
     let points: Vec<Indexed> = (0..p.len())
         .map(|i| GeomWithData::new([p.x[i], p.y[i], p.z[i]], i))
         .collect();
     let tree = RTree::bulk_load(points);
     let a_max = p.max_radius();
-    let mut pairs: Vec<Overlap> = (0..p.len())
+    (0..p.len())
         .into_par_iter()
         .flat_map_iter(|i| {
             let centre = [p.x[i], p.y[i], p.z[i]];
             let search = reach * (p.radius[i] + a_max);
+            let tree = &tree;
             tree.locate_within_distance(centre, search * search)
                 .filter_map(move |found| {
                     let j = found.data;
-                    // The same predicate, evaluated the same way, as the
-                    // direct sum's mask, so that the two agree on every pair
-                    // to the last bit.
-                    let d = [p.x[i] - p.x[j], p.y[i] - p.y[j], p.z[i] - p.z[j]];
-                    let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
-                    let contact = reach * (p.radius[i] + p.radius[j]);
-                    (j > i && r2 < contact * contact).then(|| Overlap {
+                    overlap(
                         i,
+                        centre,
+                        p.radius[i],
                         j,
-                        distance: r2.sqrt(),
-                    })
+                        found.geom().to_owned(),
+                        p.radius[j],
+                        reach,
+                    )
                 })
                 .collect::<Vec<_>>()
         })
-        .collect();
-    pairs.sort_by_key(|o| (o.i, o.j));
-    pairs
+        .collect()
+}
+
+/// The spheres binned in cubic cells of side `h ≥ 2 reach a_max`, so that
+/// two spheres that overlap lie in the same or adjacent cells (each
+/// coordinate differs by less than `reach (a_i + a_j) ≤ h`), stored in cell
+/// order (counting sort) so that the search reads memory in order.
+///
+/// Measured on 10⁶ spheres of radii 0.5–1.5 at volume fraction 5%
+/// (AMD EPYC, 2 threads, 2026-12-19, a probe that is not committed):
+/// 0.25–0.30 s against 2.0–2.2 s for one R*-tree query per sphere, most of
+/// the octree's build; see docs/PERFORMANCE_HISTORY.md "Finding overlaps".
+struct CellGrid {
+    lower: [f64; 3],
+    side: f64,
+    dims: [usize; 3],
+    /// The spheres of cell `c` are `sorted[start[c]..start[c + 1]]`.
+    start: Vec<u32>,
+    /// Centre, radius and index of every sphere, in cell order.
+    sorted: Vec<([f64; 3], f64, usize)>,
+}
+
+impl CellGrid {
+    /// At most this many cells per sphere (the grid's memory), beyond a few.
+    const CELLS_PER_SPHERE: usize = 2;
+
+    /// Cells may grow to this multiple of the smallest side before the
+    /// box counts as mostly empty (each sphere would then test hundreds of
+    /// others) and the R*-tree is the better search.
+    const MAX_GROWTH: f64 = 8.0;
+
+    /// The grid of `p`'s spheres for `reach`, or `None` where a grid is a
+    /// poor search (see [`Self::MAX_GROWTH`]).
+    fn new(p: &Particles, reach: f64) -> Option<Self> {
+        let n = p.len();
+        let smallest = 2.0 * reach * p.max_radius();
+        // A zero side (no radii, or a zero reach) or NaN bins nothing.
+        let binnable = smallest > 0.0 && n > 0 && n < u32::MAX as usize;
+        if !binnable {
+            return None;
+        }
+        let coords = [&p.x, &p.y, &p.z];
+        let lower = coords.map(|v| v.iter().copied().fold(f64::INFINITY, f64::min));
+        let upper = coords.map(|v| v.iter().copied().fold(f64::NEG_INFINITY, f64::max));
+        let most = Self::CELLS_PER_SPHERE * n + 64;
+        let mut side = smallest;
+        let dims = loop {
+            let dims = [0, 1, 2].map(|k| ((upper[k] - lower[k]) / side) as usize + 1);
+            if dims
+                .iter()
+                .try_fold(1usize, |c, &d| c.checked_mul(d))
+                .is_some_and(|c| c <= most)
+            {
+                break dims;
+            }
+            side *= 1.25;
+            if side > Self::MAX_GROWTH * smallest {
+                return None;
+            }
+        };
+        let mut grid = Self {
+            lower,
+            side,
+            dims,
+            start: Vec::new(),
+            sorted: Vec::new(),
+        };
+        let home: Vec<usize> = (0..n)
+            .map(|i| grid.flat(grid.cell([p.x[i], p.y[i], p.z[i]])))
+            .collect();
+        let mut start = vec![0u32; dims[0] * dims[1] * dims[2] + 1];
+        for &c in &home {
+            start[c + 1] += 1;
+        }
+        for c in 1..start.len() {
+            start[c] += start[c - 1];
+        }
+        let mut fill = start.clone();
+        let mut order = vec![0usize; n];
+        for (i, &c) in home.iter().enumerate() {
+            order[fill[c] as usize] = i;
+            fill[c] += 1;
+        }
+        grid.sorted = order
+            .into_iter()
+            .map(|i| ([p.x[i], p.y[i], p.z[i]], p.radius[i], i))
+            .collect();
+        grid.start = start;
+        Some(grid)
+    }
+
+    /// The cell holding point `x`.
+    fn cell(&self, x: [f64; 3]) -> [usize; 3] {
+        [0, 1, 2].map(|k| (((x[k] - self.lower[k]) / self.side) as usize).min(self.dims[k] - 1))
+    }
+
+    fn flat(&self, c: [usize; 3]) -> usize {
+        (c[0] * self.dims[1] + c[1]) * self.dims[2] + c[2]
+    }
+
+    /// Every overlapping pair, each sphere testing the spheres of its own
+    /// and the 26 adjacent cells (nine runs of three cells in memory).
+    fn overlapping_pairs(&self, reach: f64) -> Vec<Overlap> {
+        let near = |c: usize, k: usize| c.saturating_sub(1)..=(c + 1).min(self.dims[k] - 1);
+        self.sorted
+            .par_iter()
+            .flat_map_iter(|&(xi, ai, i)| {
+                let c = self.cell(xi);
+                let mut found = Vec::new();
+                for a in near(c[0], 0) {
+                    for b in near(c[1], 1) {
+                        let first = self.flat([a, b, c[2].saturating_sub(1)]);
+                        let last = self.flat([a, b, (c[2] + 1).min(self.dims[2] - 1)]);
+                        let run = self.start[first] as usize..self.start[last + 1] as usize;
+                        found.extend(
+                            self.sorted[run]
+                                .iter()
+                                .filter_map(|&(xj, aj, j)| overlap(i, xi, ai, j, xj, aj, reach)),
+                        );
+                    }
+                }
+                found
+            })
+            .collect()
+    }
 }
 
 /// For each sphere, the spheres it overlaps (`r < a_i + a_j`), both
@@ -102,6 +260,50 @@ impl OverlapLists {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Spheres of radii 0.3–3 scattered so that many overlap, some nested:
+    /// the grid and the R*-tree find the same pairs with the same
+    /// distances, at two reaches; a scene of two far-apart clumps leaves
+    /// its box empty and takes the R*-tree.
+    #[test]
+    fn the_grid_and_the_tree_find_the_same_pairs() {
+        let mut state = 12345u64;
+        let mut next = || {
+            state = state
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let spheres: Vec<([f64; 3], f64)> = (0..3000)
+            .map(|_| {
+                let x = [30.0 * next(), 30.0 * next(), 30.0 * next()];
+                (x, 0.3 + 2.7 * next() * next())
+            })
+            .collect();
+        let p = Particles::from_spheres(spheres.iter().copied());
+        for reach in [1.0, 1.3] {
+            let grid = CellGrid::new(&p, reach).expect("a filled box gets a grid");
+            let mut from_grid = grid.overlapping_pairs(reach);
+            from_grid.sort_by_key(|o| (o.i, o.j));
+            let mut from_tree = rtree_pairs(&p, reach);
+            from_tree.sort_by_key(|o| (o.i, o.j));
+            assert!(from_grid.len() > 1000, "{} pairs", from_grid.len());
+            assert_eq!(from_grid, from_tree);
+            assert_eq!(overlapping_pairs(&p, reach), from_grid);
+        }
+        let clumps = Particles::from_spheres([
+            ([0.0, 0.0, 0.0], 1.0),
+            ([1.0, 0.0, 0.0], 1.0),
+            ([1e6, 0.0, 0.0], 1.0),
+            ([1e6, 1.5, 0.0], 1.0),
+        ]);
+        assert!(CellGrid::new(&clumps, 1.0).is_none());
+        let pairs: Vec<_> = overlapping_pairs(&clumps, 1.0)
+            .iter()
+            .map(|o| (o.i, o.j))
+            .collect();
+        assert_eq!(pairs, vec![(0, 1), (2, 3)]);
+    }
 
     #[test]
     fn finds_exactly_the_overlapping_pairs() {

@@ -305,10 +305,10 @@ fn coarse_row_with<V: Vector>(
                 let r2 = d[2].mul_add(d[2], d[1].mul_add(d[1], d[0] * d[0]));
                 let contact = ai + V::load(&s.radius);
                 let inv_r = r2.inv_sqrt().keep_where_ge(r2, contact * contact);
-                let c = kernel::far(inv_r, ai2 + V::load(&s.radius2));
+                let c = kernel::far_for_offset(inv_r, ai2 + V::load(&s.radius2));
                 let weight = V::load(&s.weight);
                 let iso = c.tt_iso * weight;
-                let dyad = c.tt_dyad * inv_r * inv_r * weight;
+                let dyad = c.tt_offset * weight;
                 for (k, (a, bb)) in [(0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2)]
                     .into_iter()
                     .enumerate()

@@ -10,4 +10,7 @@ pub mod rpy;
 pub mod wall;
 
 pub use apply::{add_pair_velocity, field_velocity};
-pub use rpy::{PairCoefficients, far, pair, self_rotation, self_translation};
+pub use rpy::{
+    OffsetCoefficients, PairCoefficients, far, far_for_offset, pair, self_rotation,
+    self_translation,
+};

@@ -82,6 +82,50 @@ pub fn far<T: Real>(inv_r: T, s: T) -> PairCoefficients<T> {
     }
 }
 
+/// The far blocks of [`far`] as the vector loops apply them: to the offset
+/// `d = x_i − x_j = r r̂` instead of `r̂`, each `r̂` folded into its
+/// coefficient as `d/r`, so that a pair costs no normalisation:
+///
+/// $$M^{tt} F = t_{iso} F + t_d\,(d\cdot F)\,d,\qquad t_{iso} = \frac{1}{r}\Big(\frac34 + \frac{q}{4}\Big),\quad
+/// t_d = \frac{3}{4r^3}(1 - q),\quad q = \frac{s}{r^2},$$
+/// $$M^{rt} F = c\, F\times d,\qquad M^{tr} T = c\, T\times d,\qquad c = \frac{3}{4r^3},\qquad
+/// M^{rr} T = -\frac{3}{8r^3} T + \frac{9}{8r^5}(d\cdot T)\,d.$$
+///
+/// The same blocks as [`far`] (tested to rounding), fewer operations.
+/// `inv_r = 0` again gives all-zero blocks.
+#[inline(always)]
+pub fn far_for_offset<T: Real>(inv_r: T, s: T) -> OffsetCoefficients<T> {
+    let inv_r2 = inv_r * inv_r;
+    let inv_r3 = inv_r2 * inv_r;
+    let q = s * inv_r2;
+    OffsetCoefficients {
+        tt_iso: inv_r * q.mul_add(T::splat(0.25), T::splat(0.75)),
+        tt_offset: inv_r3 * q.mul_add(T::splat(-0.75), T::splat(0.75)),
+        cross_offset: T::splat(0.75) * inv_r3,
+        rr_iso: T::splat(-0.375) * inv_r3,
+        rr_offset: T::splat(1.125) * inv_r3 * inv_r2,
+    }
+}
+
+/// The far pair blocks of [`far_for_offset`], applied to the offset `d`:
+///
+/// `U_i += tt_iso F_j + tt_offset (d·F_j) d + cross_offset (T_j × d)` and
+/// `Ω_i += cross_offset (F_j × d) + rr_iso T_j + rr_offset (d·T_j) d`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct OffsetCoefficients<T> {
+    /// Isotropic part of `M^tt_ij`, as in [`PairCoefficients::tt_iso`].
+    pub tt_iso: T,
+    /// `tt_dyad / r²`: the coefficient of `d dᵀ` in `M^tt_ij`.
+    pub tt_offset: T,
+    /// `rt_cross / r = tr_cross / r`: the coefficient of `· × d` in both
+    /// couplings.
+    pub cross_offset: T,
+    /// Isotropic part of `M^rr_ij`.
+    pub rr_iso: T,
+    /// `rr_dyad / r²`: the coefficient of `d dᵀ` in `M^rr_ij`.
+    pub rr_offset: T,
+}
+
 /// Pair blocks for partially overlapping spheres, `|a_i − a_j| < r ≤ a_i + a_j`
 /// (docs/MODEL.md §3.1; Zuk, Wajnryb, Mizerski & Szymczak 2014, J. Fluid Mech.
 /// 741 R5, and Wajnryb et al. 2013, J. Fluid Mech. 731 R3):
@@ -224,6 +268,40 @@ mod tests {
             assert!((c.tt_dyad - 0.1875).abs() < 1e-14);
             assert!((c.rt_cross - 0.1875).abs() < 1e-14);
             assert!((c.tr_cross - 0.1875).abs() < 1e-14);
+        }
+    }
+
+    /// The offset form is [`far`] with `r̂ = d/r` folded in: each
+    /// coefficient times its power of `r` is the corresponding one, to a few
+    /// roundings of O(1) numbers (1e-14 relative), over distances from
+    /// contact to 10⁴ and radii 1:10.
+    #[test]
+    fn offset_form_is_the_far_form() {
+        for (r, ai, aj) in [
+            (2.0, 1.0, 1.0),
+            (3.7, 0.5, 2.0),
+            (11.0, 1.0, 10.0),
+            (1e4, 1.0, 1.0),
+        ] {
+            let (s, inv_r) = (ai * ai + aj * aj, 1.0 / r);
+            let (c, o) = (far(inv_r, s), far_for_offset(inv_r, s));
+            let close = |a: f64, b: f64| assert!((a - b).abs() <= 1e-14 * b.abs(), "{a} vs {b}");
+            close(o.tt_iso, c.tt_iso);
+            close(o.tt_offset * r * r, c.tt_dyad);
+            close(o.cross_offset * r, c.rt_cross);
+            close(o.cross_offset * r, c.tr_cross);
+            close(o.rr_iso, c.rr_iso);
+            close(o.rr_offset * r * r, c.rr_dyad);
+        }
+        let zero = far_for_offset(0.0, 3.0);
+        for v in [
+            zero.tt_iso,
+            zero.tt_offset,
+            zero.cross_offset,
+            zero.rr_iso,
+            zero.rr_offset,
+        ] {
+            assert_eq!(v, 0.0);
         }
     }
 

@@ -2,7 +2,7 @@
 //! in parallel over targets, from the blocks of [`crate::kernel`].
 //!
 //! Sources are packed in blocks of [`WIDTH`] (an array of structures of
-//! arrays) and the kernel's far form ([`kernel::far`]) is evaluated on a whole
+//! arrays) and the kernel's far form ([`kernel::far_for_offset`]) is evaluated on a whole
 //! block at once with explicit SIMD ([`crate::simd`]): AVX-512 or AVX2 +
 //! FMA where the processor has them (chosen at run time, [`Path`]),
 //! portable code elsewhere. The common pair (apart, `r ≥ a_i + a_j`) runs
@@ -15,7 +15,7 @@
 
 use super::wall_sum::{WallSources, WallTarget, accumulate_wall};
 use super::{Blocks, Mobility};
-use crate::kernel::{self, far};
+use crate::kernel::{self, far_for_offset};
 use crate::neighbors::OverlapLists;
 use crate::particles::Particles;
 use crate::ranks::{self, Collective, Shares};
@@ -228,23 +228,21 @@ pub(super) fn accumulate<V: Vector, const ROTATION: bool>(
         let r2 = dot(d, d);
         let contact = target.a + V::load(&s.radius);
         let inv_r = r2.inv_sqrt().keep_where_ge(r2, contact * contact);
-        let c = far(inv_r, target.a2 + V::load(&s.radius2));
-        let inv_r2 = inv_r * inv_r;
+        let c = far_for_offset(inv_r, target.a2 + V::load(&s.radius2));
         let f = load.f.each_ref().map(V::load);
-        // M^tt F = tt_iso F + tt_dyad r̂(r̂·F), with r̂(r̂·F) = r (r·F) / r².
-        let rf = dot(d, f) * (inv_r2 * c.tt_dyad);
+        let rf = dot(d, f) * c.tt_offset;
         for k in 0..3 {
-            u[k] = u[k] + c.tt_iso.mul_add(f[k], rf * d[k]);
+            u[k] = c.tt_iso.mul_add(f[k], rf.mul_add(d[k], u[k]));
         }
         if ROTATION {
             let t = load.t.each_ref().map(V::load);
-            // r̂ = r / r: the cross terms carry one more 1/r.
-            let (kt, kf) = (c.tr_cross * inv_r, c.rt_cross * inv_r);
             let (txr, fxr) = (cross(t, d), cross(f, d));
-            let rt = dot(d, t) * (inv_r2 * c.rr_dyad);
+            let rt = dot(d, t) * c.rr_offset;
             for k in 0..3 {
-                u[k] = kt.mul_add(txr[k], u[k]);
-                w[k] = w[k] + kf.mul_add(fxr[k], c.rr_iso.mul_add(t[k], rt * d[k]));
+                u[k] = c.cross_offset.mul_add(txr[k], u[k]);
+                w[k] = w[k]
+                    + c.cross_offset
+                        .mul_add(fxr[k], c.rr_iso.mul_add(t[k], rt * d[k]));
             }
         }
     }
