@@ -1,6 +1,6 @@
 //! Soft contacts (docs/MODEL.md §7; thesis §2.8): every overlapping pair pushes
 //! apart with a Hookean force `k δ r̂`, `δ = a_i + a_j − r`, along the line of
-//! centres. Pairs come from [`crate::neighbors`] (an R*-tree). Above a
+//! centres. Pairs come from [`crate::neighbors`] (a grid of cells). Above a
 //! floor, a sphere that overlaps it is pushed up by the same spring on its
 //! overlap with the plane, `k (a − h) ẑ` (docs/MODEL.md §11).
 

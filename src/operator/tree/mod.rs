@@ -152,8 +152,8 @@ impl TreeMobility {
             .collect();
         let levels = levels(&nodes);
         let parent = parents(&nodes);
-        // The interaction lists and the overlapping pairs (an R*-tree query)
-        // are independent: build them side by side.
+        // The interaction lists and the overlapping pairs (a grid search,
+        // crate::neighbors) are independent: build them side by side.
         let (lists, overlaps) = rayon::join(
             || interaction_lists(&nodes, &levels, params.theta),
             || overlap_lists(&x, &a),
