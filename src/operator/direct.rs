@@ -2,9 +2,10 @@
 //! in parallel over targets, from the blocks of [`crate::kernel`].
 //!
 //! Sources are packed in blocks of [`WIDTH`] (an array of structures of
-//! arrays) and the kernel's far form ([`kernel::far_for_offset`]) is evaluated on a whole
-//! block at once with explicit SIMD ([`crate::simd`]): AVX-512 or AVX2 +
-//! FMA where the processor has them (chosen at run time, [`Path`]),
+//! arrays) and the kernel's far form, as applied to the offset
+//! ([`kernel::far_for_offset`]), is evaluated on a whole block at once
+//! with explicit SIMD ([`crate::simd`]): AVX-512 or AVX2 + FMA where the
+//! processor has them (chosen at run time, [`Path`]),
 //! portable code elsewhere. The common pair (apart, `r ≥ a_i + a_j`) runs
 //! branch-free with one inverse square root; pairs that overlap (listed
 //! once, when the operator is built) are masked out of the vector loop and
