@@ -22,7 +22,7 @@ pub struct Overlap {
 type Indexed = GeomWithData<[f64; 3], usize>;
 
 /// All pairs with `r < reach (a_i + a_j)`, sorted by `(i, j)`: from a grid
-/// of cells where the spheres fill their bounding box ([`CellGrid`]), else
+/// of cells where the spheres fill their bounding box (`CellGrid`), else
 /// from an R*-tree.
 pub fn overlapping_pairs(p: &Particles, reach: f64) -> Vec<Overlap> {
     let mut pairs = match CellGrid::new(p, reach) {
