@@ -38,8 +38,8 @@ pub enum Error {
     },
     /// The far-field tree has no matrix for dense LU to factor.
     TreeWithLu,
-    /// The tree was asked for above a floor, whose image terms it does not
-    /// carry yet.
+    /// The tree was asked for above a floor with rotation: it carries the
+    /// floor's image terms for translation alone.
     TreeWithFloor,
     /// The integrator asked for does not integrate the scene's model.
     IntegratorMismatch {
@@ -127,8 +127,9 @@ impl fmt::Display for Error {
             ),
             Self::TreeWithFloor => write!(
                 f,
-                "far_field = \"tree\" does not carry a floor's image terms yet: use \"exact\" \
-                 (or \"auto\", which takes exact pair sums above a floor)"
+                "far_field = \"tree\" carries a floor's image terms for translation alone, and \
+                 this model has rotation: use \"exact\" (or \"auto\", which takes exact pair \
+                 sums above a floor with rotation)"
             ),
             Self::IntegratorMismatch {
                 scene,

@@ -143,11 +143,12 @@ fn resistance_by_gmres_and_lu_agree() {
     }
 }
 
-/// The tree does not carry the floor yet: asked for on the command line
-/// above a floor, `solve` and `run` refuse it with a message that says so
-/// (a scene asking for it is refused when read: tests/scene_input.rs).
+/// The tree carries the floor's images for translation alone: asked for
+/// on the command line above a floor with rotation (floor_pair.toml has
+/// it), `solve` and `run` refuse it with a message that says so (a scene
+/// asking for it is refused when read: tests/scene_input.rs).
 #[test]
-fn the_tree_is_refused_above_a_floor() {
+fn the_tree_is_refused_above_a_floor_with_rotation() {
     let scene = scenario("floor_pair.toml");
     let out_dir = temp("tree_above_floor");
     for args in [

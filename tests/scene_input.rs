@@ -298,10 +298,11 @@ const MALFORMED: &[(&str, usize, &str, &str)] = &[
         "unknown field",
     ),
     (
-        "[solver]\nfar_field = \"tree\"\n[domain]\nfloor = 0.0\n[[particle]]\nposition = [0.0, 0.0, 3.0]\n",
+        "[solver]\nfar_field = \"tree\"\n[physics]\nrotation = true\n[domain]\nfloor = 0.0\n\
+         [[particle]]\nposition = [0.0, 0.0, 3.0]\n",
         2,
         "solver.far_field",
-        "does not carry the floor",
+        "for translation alone",
     ),
 ];
 

@@ -165,7 +165,10 @@ def test_forces_on_the_tree_meet_the_asked_accuracy():
         (lambda: sediment.Mobility([[0, 0, 0]]).solve([[0, 0, 1]], tolerance=0.0), "tolerance"),
         (lambda: sediment.Mobility([[0, 0, 5]], floor=np.nan), "floor"),
         (lambda: sediment.Mobility([[0, 0, 5], [0, 0, 0.5]], floor=0.0), "positions"),
-        (lambda: sediment.Mobility([[0, 0, 5]], floor=0.0, far_field="tree"), "far_field"),
+        (
+            lambda: sediment.Mobility([[0, 0, 5]], floor=0.0, far_field="tree", rotation=True),
+            "far_field",
+        ),
     ],
 )
 def test_bad_input_raises_value_error_naming_the_argument(call, argument):
@@ -201,6 +204,17 @@ def test_the_floor_mobility_is_symmetric_and_apply_equals_dense(cloud):
     dense = M @ np.concatenate([F.ravel(), T.ravel()])
     assert relative(np.concatenate([U.ravel(), W.ravel()]), dense) < 1e-12
     assert m.info["far_field"] == "exact"
+
+
+def test_the_tree_above_the_floor_meets_its_accuracy(cloud):
+    # docs/MODEL.md §11: the tree carries the floor's images (translation).
+    s = sediment.load_scene(cloud)
+    x, a = s["positions"], s["radii"]
+    floor = float((x[:, 2] - a).min()) - 0.5
+    exact = sediment.Mobility(x, a, floor=floor, far_field="exact").apply(s["weights"])
+    tree = sediment.Mobility(x, a, floor=floor, far_field="tree", accuracy=1e-6)
+    assert relative(tree.apply(s["weights"]), exact) <= 1e-6
+    assert tree.info["far_field"] == "tree"
 
 
 def test_gmres_short_of_its_tolerance_raises_with_the_residual(cloud):

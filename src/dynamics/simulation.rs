@@ -208,10 +208,13 @@ pub struct Simulation<'a> {
 impl<'a> Simulation<'a> {
     /// Chooses the model and the integrator for `scene`; refuses an
     /// integrator that does not fit the model, and the tree above a floor
-    /// (asked for on the command line: a scene asking for it is refused
-    /// when read).
+    /// with rotation (asked for on the command line: a scene asking for it
+    /// is refused when read).
     pub fn new(scene: &'a Scene, model: Model, options: RunOptions) -> Result<Self, Error> {
-        if options.solver.far_field == FarField::Tree && scene.particles.domain.floor().is_some() {
+        if options.solver.far_field == FarField::Tree
+            && scene.particles.domain.floor().is_some()
+            && model.rotation
+        {
             return Err(Error::TreeWithFloor);
         }
         let blocks = Blocks::from_rotation(model.rotation);

@@ -176,19 +176,20 @@ impl FarFieldReport {
     }
 }
 
-/// Whether to use the tree for the spheres `p`: asked for, or `auto` and
-/// large enough for `accuracy` ([`tree_from`]). Above a floor the tree is
-/// never taken: it does not carry the image terms (docs/MODEL.md §11), and
-/// asking for it there is refused before this is reached
+/// Whether to use the tree for the `blocks` of the spheres `p`: asked
+/// for, or `auto` and large enough for `accuracy` ([`tree_from`]). Above a
+/// floor with rotation the tree is never taken: it carries the floor's
+/// images for translation alone (docs/MODEL.md §11), and asking for it
+/// there is refused before this is reached
 /// ([`crate::error::Error::TreeWithFloor`]).
-pub fn wants_tree(asked: FarField, p: &Particles, accuracy: f64) -> (bool, String) {
+pub fn wants_tree(asked: FarField, p: &Particles, blocks: Blocks, accuracy: f64) -> (bool, String) {
     let n = p.len();
     let from = tree_from(accuracy);
-    if p.domain.floor().is_some() && asked != FarField::Exact {
+    if p.domain.floor().is_some() && blocks.rotation() && asked != FarField::Exact {
         return (
             false,
-            "above a floor: exact pair sums with the floor's image terms, which the octree \
-             does not carry yet"
+            "above a floor with rotation: exact pair sums with the floor's image terms, \
+             which the octree carries for translation alone"
                 .into(),
         );
     }
@@ -236,7 +237,7 @@ impl FarFieldChoice {
         settings: &SolverSettings,
         checks: &[&[f64]],
     ) -> (Self, Operator) {
-        let (tree, reason) = wants_tree(settings.far_field, p, settings.accuracy);
+        let (tree, reason) = wants_tree(settings.far_field, p, blocks, settings.accuracy);
         if tree {
             let (tree, report) = tree_for_accuracy(p, blocks, settings.accuracy, checks, reason);
             let choice = Self {

@@ -31,27 +31,50 @@ impl WallSources {
     /// The floor's sources of `p`, or `None` in unbounded fluid.
     pub(super) fn new(p: &Particles) -> Option<Box<Self>> {
         let (heights, damping) = p.wall_heights()?;
-        // Padding: far away, unit height, no radius and (in the loads) no
-        // force, so its terms are exact zeros.
-        let padding = WallSourceBlock {
+        let slots: Vec<Option<usize>> = (0..p.len().div_ceil(WIDTH) * WIDTH)
+            .map(|j| (j < p.len()).then_some(j))
+            .collect();
+        let centres: Vec<[f64; 3]> = (0..p.len()).map(|j| [p.x[j], p.y[j], p.z[j]]).collect();
+        Some(Box::new(Self {
+            blocks: WallSourceBlock::pack(&slots, &centres, &heights, &p.radius),
+            heights,
+            damping,
+        }))
+    }
+}
+
+impl WallSourceBlock {
+    /// The floor's sources of the spheres of centres `x`, heights for their
+    /// wall terms `heights` and radii `a`, in the lanes of `slots` (`None`:
+    /// padding, far away, unit height and no radius, so that with no load
+    /// its terms are exact zeros).
+    pub(super) fn pack(
+        slots: &[Option<usize>],
+        x: &[[f64; 3]],
+        heights: &[f64],
+        a: &[f64],
+    ) -> Vec<Self> {
+        let padding = Self {
             x: [FAR_AWAY; WIDTH],
             y: [FAR_AWAY; WIDTH],
             h: [1.0; WIDTH],
             a2: [0.0; WIDTH],
         };
-        let mut blocks = vec![padding; p.len().div_ceil(WIDTH)];
-        for (j, &h) in heights.iter().enumerate() {
-            let (b, l) = (j / WIDTH, j % WIDTH);
-            blocks[b].x[l] = p.x[j];
-            blocks[b].y[l] = p.y[j];
-            blocks[b].h[l] = h;
-            blocks[b].a2[l] = p.radius[j] * p.radius[j];
-        }
-        Some(Box::new(Self {
-            blocks,
-            heights,
-            damping,
-        }))
+        slots
+            .chunks_exact(WIDTH)
+            .map(|lanes| {
+                let mut b = padding;
+                for (l, slot) in lanes.iter().enumerate() {
+                    if let Some(j) = *slot {
+                        b.x[l] = x[j][0];
+                        b.y[l] = x[j][1];
+                        b.h[l] = heights[j];
+                        b.a2[l] = a[j] * a[j];
+                    }
+                }
+                b
+            })
+            .collect()
     }
 }
 
@@ -68,11 +91,18 @@ impl<V: Real> WallTarget<V> {
     /// Sphere `i` of `p` at its wall height `h`.
     #[inline(always)]
     pub(super) fn of(p: &Particles, i: usize, h: f64) -> Self {
+        Self::at([p.x[i], p.y[i]], h, p.radius[i])
+    }
+
+    /// A sphere of radius `a` above the point `horizontal` of the floor, at
+    /// height `h` for its wall terms.
+    #[inline(always)]
+    pub(super) fn at(horizontal: [f64; 2], h: f64, a: f64) -> Self {
         Self {
-            x: V::splat(p.x[i]),
-            y: V::splat(p.y[i]),
+            x: V::splat(horizontal[0]),
+            y: V::splat(horizontal[1]),
             h: V::splat(h),
-            a2: V::splat(p.radius[i] * p.radius[i]),
+            a2: V::splat(a * a),
         }
     }
 }

@@ -249,7 +249,7 @@ pub fn parse(src: Source<'_>) -> Result<Scene> {
     if !physics.allow_overlap {
         reject_overlaps(&c, &spheres)?;
     }
-    let domain = domain(&c, &raw, &solver)?;
+    let domain = domain(&c, &raw, &solver, physics.rotation)?;
     if let Domain::Floor { z } = domain {
         reject_below_floor(&c, &spheres, z, physics.allow_overlap)?;
     }
@@ -269,14 +269,15 @@ pub fn parse(src: Source<'_>) -> Result<Scene> {
     })
 }
 
-/// `[domain]`: unbounded, or a floor (whose image terms the tree does not
-/// carry yet, so `far_field = "tree"` is refused with one).
-fn domain(c: &Checker, raw: &RawScene, solver: &SolverSettings) -> Result<Domain> {
+/// `[domain]`: unbounded, or a floor (whose image terms the tree carries
+/// for translation alone, so `far_field = "tree"` is refused with one and
+/// `rotation`).
+fn domain(c: &Checker, raw: &RawScene, solver: &SolverSettings, rotation: bool) -> Result<Domain> {
     let Some(floor) = raw.domain.as_ref().and_then(|d| d.floor.as_ref()) else {
         return Ok(Domain::Unbounded);
     };
     let z = c.finite(floor, "domain.floor")?;
-    if solver.far_field == FarField::Tree {
+    if solver.far_field == FarField::Tree && rotation {
         let span = raw
             .solver
             .as_ref()
@@ -285,8 +286,8 @@ fn domain(c: &Checker, raw: &RawScene, solver: &SolverSettings) -> Result<Domain
         return Err(c.err(
             span,
             "solver.far_field",
-            "far_field = \"tree\" does not carry the floor's image terms yet: use \"exact\" or \
-             \"auto\" with [domain] floor",
+            "far_field = \"tree\" carries the floor's image terms for translation alone: use \
+             \"exact\" or \"auto\" with [domain] floor and [physics] rotation = true",
         ));
     }
     Ok(Domain::Floor { z })

@@ -18,7 +18,8 @@
 //! ```
 //!
 //! for charges `q_j` and dipoles `d_j` (potential `d·∇_x (1/|x − y|)`), all
-//! truncated at total degree `p`. The derivatives obey the recurrence
+//! truncated at total degree `p`; a quadrupole `Σ_k Q_k ∂_k ∂_3` (of the
+//! floor's images) adds `Q_ji (−δ_j)^(m−e_i−e₃)/(m−e_i−e₃)!` likewise. The derivatives obey the recurrence
 //! (from `∇²(1/r) = 0` and Euler's relation; cf. Lindsay & Krasny,
 //! J. Comput. Phys. 172 (2001))
 //!
@@ -122,12 +123,29 @@ pub(super) const fn index_of(m: [usize; 3]) -> usize {
 }
 
 /// One source of a multipole: its offset from the cell's centre, its
-/// charge in every channel and a dipole (of one channel, [`Plan::p2m`]).
-#[derive(Clone, Copy, Debug)]
+/// charge in every channel, a dipole (of one channel) and, for the floor's
+/// images, a second dipole and a quadrupole of another channel
+/// ([`Plan::p2m`]).
+#[derive(Clone, Copy, Debug, Default)]
 pub(super) struct PointSource {
     pub(super) delta: [f64; 3],
     pub(super) charges: Lanes,
     pub(super) dipole: [f64; 3],
+    /// A dipole of the channel [`SourceLanes::second`].
+    pub(super) second_dipole: [f64; 3],
+    /// `Q_k` of the quadrupole `Σ_k Q_k ∂_k ∂_3` of the channel
+    /// [`SourceLanes::second`] (potential `Σ_k Q_k ∂ₓ_k ∂ₓ_3 (1/|x − y|)`).
+    pub(super) z_quadrupole: [f64; 3],
+}
+
+/// Which channels carry the sources' dipoles and quadrupoles.
+#[derive(Clone, Copy, Debug)]
+pub(super) struct SourceLanes {
+    /// The channel of [`PointSource::dipole`].
+    pub(super) dipole: usize,
+    /// The channel of [`PointSource::second_dipole`] and
+    /// [`PointSource::z_quadrupole`], if the sources have them.
+    pub(super) second: Option<usize>,
 }
 
 /// Sources per step of [`Plan::p2m`].
@@ -397,14 +415,15 @@ impl Plan {
 
     /// Adds the multipoles about the cell centre of `sources` to `m`: each
     /// source's charges in every channel, its dipole in the channel
-    /// `dipole_lane` alone. `scratch` holds [`P2M_CHUNK`] × [`Self::len`]
+    /// `lanes.dipole` alone, its second dipole and quadrupole in
+    /// `lanes.second`. `scratch` holds [`P2M_CHUNK`] × [`Self::len`]
     /// values. The sources are taken [`P2M_CHUNK`] at a time, so that each
     /// coefficient is loaded and stored once per chunk.
     #[inline(always)]
     pub(super) fn p2m<V: Vector>(
         &self,
         sources: &[PointSource],
-        dipole_lane: usize,
+        lanes: SourceLanes,
         scratch: &mut [f64],
         m: &mut [Lanes],
     ) {
@@ -429,14 +448,46 @@ impl Plan {
                 }
                 *mk = acc.store();
             }
-            for (a, plus) in self.plus_one.iter().enumerate() {
-                for (k, &target) in plus.iter().enumerate() {
-                    let mut sum = 0.0;
-                    for (j, d) in dipoles.iter().enumerate() {
-                        sum += d[a] * scratch[j * len + k];
+            let first = self.plus_one.each_ref().map(Vec::as_slice);
+            self.add_moments(&dipoles, first, scratch, lanes.dipole, m);
+            if let Some(lane) = lanes.second {
+                let moments = |of: fn(&PointSource) -> [f64; 3]| {
+                    let mut v = [[0.0; 3]; P2M_CHUNK];
+                    for (vj, s) in v.iter_mut().zip(chunk) {
+                        *vj = of(s);
                     }
-                    m[target as usize][dipole_lane] += sum;
+                    v
+                };
+                let second = moments(|s| s.second_dipole);
+                self.add_moments(&second, first, scratch, lane, m);
+                // Q_k ∂_k ∂_3: the second derivatives xz, yz, zz of PAIRS.
+                let z_pairs = [4, 5, 2].map(|ab| self.plus_two[ab].as_slice());
+                let quadrupoles = moments(|s| s.z_quadrupole);
+                self.add_moments(&quadrupoles, z_pairs, scratch, lane, m);
+            }
+        }
+    }
+
+    /// Adds to channel `lane` of `m` the moments `Σ_a v_ja ∂_a` of the
+    /// sources of a chunk whose monomials `(−δ_j)ⁿ/n!` `scratch` holds:
+    /// `M_{n + e(a)} += v_ja (−δ_j)ⁿ/n!`, with `plus[a][n]` the index of
+    /// `n + e(a)` (a derivative of first or second order).
+    fn add_moments(
+        &self,
+        v: &[[f64; 3]; P2M_CHUNK],
+        plus: [&[u32]; 3],
+        scratch: &[f64],
+        lane: usize,
+        m: &mut [Lanes],
+    ) {
+        let len = self.len();
+        for (a, plus) in plus.iter().enumerate() {
+            for (n, &target) in plus.iter().enumerate() {
+                let mut sum = 0.0;
+                for (j, vj) in v.iter().enumerate() {
+                    sum += vj[a] * scratch[j * len + n];
                 }
+                m[target as usize][lane] += sum;
             }
         }
     }
@@ -660,12 +711,17 @@ mod tests {
 
     /// The channel that carries the sources' dipoles.
     const DIPOLE_LANE: usize = 4;
+    /// The channel that carries the second dipoles and the quadrupoles.
+    const SECOND_LANE: usize = 6;
 
-    /// A charge in every channel and a dipole in [`DIPOLE_LANE`].
+    /// A charge in every channel, a dipole in [`DIPOLE_LANE`], and a second
+    /// dipole and a quadrupole `Σ_k Q_k ∂_k ∂_3` in [`SECOND_LANE`].
     struct Source {
         y: [f64; 3],
         q: Lanes,
         d: [f64; 3],
+        d2: [f64; 3],
+        zq: [f64; 3],
     }
 
     fn sources(centre: [f64; 3], spread: f64) -> Vec<Source> {
@@ -681,6 +737,8 @@ mod tests {
                 y: [0, 1, 2].map(|k| centre[k] + spread * next()),
                 q: [0; WIDTH].map(|_| next()),
                 d: [0, 1, 2].map(|_| next()),
+                d2: [0, 1, 2].map(|_| next()),
+                zq: [0, 1, 2].map(|_| next()),
             })
             .collect()
     }
@@ -688,8 +746,8 @@ mod tests {
     /// The exact potential, gradient and second derivatives at `x`.
     fn exact(sources: &[Source], x: [f64; 3]) -> (Lanes, [Lanes; 3], [Lanes; 6]) {
         let (mut v, mut g, mut h) = ([0.0; WIDTH], [[0.0; WIDTH]; 3], [[0.0; WIDTH]; 6]);
-        // Derivatives of 1/|x − y| with respect to x to third order, by the
-        // same recurrence at a high order (checked against closed forms in
+        // Derivatives of 1/|x − y| with respect to x to fourth order, by the
+        // same recurrence (checked against closed forms in
         // `derivatives_match_closed_forms`).
         let plan = Plan::new(4);
         let mut d = vec![0.0; plan.len()];
@@ -702,18 +760,21 @@ mod tests {
                 k
             };
             for c in 0..WIDTH {
-                let dip = |m: [usize; 3]| match c {
+                let moments = |m: [usize; 3]| match c {
                     DIPOLE_LANE => (0..3).map(|a| s.d[a] * e(plus(m, a))).sum::<f64>(),
+                    SECOND_LANE => (0..3)
+                        .map(|a| s.d2[a] * e(plus(m, a)) + s.zq[a] * e(plus(plus(m, a), 2)))
+                        .sum::<f64>(),
                     _ => 0.0,
                 };
-                v[c] += s.q[c] * e([0, 0, 0]) + dip([0, 0, 0]);
+                v[c] += s.q[c] * e([0, 0, 0]) + moments([0, 0, 0]);
                 for (a, ga) in g.iter_mut().enumerate() {
                     let m = plus([0, 0, 0], a);
-                    ga[c] += s.q[c] * e(m) + dip(m);
+                    ga[c] += s.q[c] * e(m) + moments(m);
                 }
                 for (ab, &(a, b)) in PAIRS.iter().enumerate() {
                     let m = plus(plus([0, 0, 0], a), b);
-                    h[ab][c] += s.q[c] * e(m) + dip(m);
+                    h[ab][c] += s.q[c] * e(m) + moments(m);
                 }
             }
         }
@@ -729,9 +790,15 @@ mod tests {
                 delta: [0, 1, 2].map(|k| s.y[k] - centre[k]),
                 charges: s.q,
                 dipole: s.d,
+                second_dipole: s.d2,
+                z_quadrupole: s.zq,
             })
             .collect();
-        plan.p2m::<Portable>(&points, DIPOLE_LANE, &mut scratch, &mut m);
+        let lanes = SourceLanes {
+            dipole: DIPOLE_LANE,
+            second: Some(SECOND_LANE),
+        };
+        plan.p2m::<Portable>(&points, lanes, &mut scratch, &mut m);
         m
     }
 

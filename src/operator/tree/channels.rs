@@ -30,8 +30,39 @@
 //! carries an absolute position: moving an expansion by `h` adds `h·φ` to
 //! the charges of `ψ` ([`shift_psi`]), and the truncation error of `ψ` is
 //! never multiplied by the size of the cloud.
+//!
+//! Above a floor (docs/MODEL.md §11; heights `h` above it), the image of a
+//! source of force `f` at height `h_j` sits at its mirror point `ȳ_j`, below
+//! the floor. With `R = x − ȳ_j`, `g = (f_x, f_y, −f_z)` and derivatives in
+//! `x`, Blake's image system is
+//!
+//! ```text
+//! 8πμ u^im = −G(R) f − 2h_j² g_k ∂_k ∇(1/R) − 2h_j g_k ∂_k G_·z(R)
+//!          = −G(R) f + 2∇(h_j g_z/R) − 2ẑ χ + 2x_z ∇χ,   χ = h_j g·∇(1/R)
+//! ```
+//!
+//! (with `G_·z = ẑ/R − R_z ∇(1/R)` and `R_z = x_z + h_j` the terms in `h_j²`
+//! cancel): the free Stokeslet of the force `−f` at `ȳ_j`, a gradient, and
+//! `x_z ∇χ − ẑχ`, the form of a harmonic `χ` that solves Stokes' equations
+//! (cf. Gimbutas, Greengard & Veerapaneni, J. Fluid Mech. 776 (2015)). The
+//! target's Faxén operator `(a_i²/6) ∇ₓ²` adds `(a_i²/3) ∇(∇·φ̄)`, the free
+//! size term of `−f`, and `(2a_i²/3) ∇∂_z χ`; the source's, with `∇ᵧ² =
+//! ∇_R² + 2∂_{R_z}∂_{h_j} + ∂²_{h_j}` at fixed `x`, adds the free size term of
+//! `−f`, `(2a_j²/3) ∇(g_z ∂_z(1/R))` and `2x_z ∇χ' − 2ẑχ'`, `χ' = (a_j²/3)
+//! g_k ∂_k ∂_z(1/R)`, and both operators together `(2a_i²/3) ∇∂_z χ'`. So
+//! the images are sources of the free channels with force `−f`, with in `ψ`
+//! the further charge `2h_j g_z` and dipole `(2a_j²/3) g_z ẑ`, and a fifth
+//! potential (channel 4, translation only)
+//!
+//! ```text
+//! χ = Σ_j [h_j g_j·∇(1/R) + (a_j²/3) g_jk ∂_k ∂_z(1/R)]   (dipoles, quadrupoles)
+//! U_a += (3/2) [h_i ∂_a χ − δ_az χ + (a_i²/3) ∂_a ∂_z χ]
+//! ```
+//!
+//! at a target of height `h_i` (a target factor). `tests` check every term
+//! against the blocks of [`crate::kernel::wall`].
 
-use super::cartesian::{Evaluation, Lanes, PAIRS, PointSource};
+use super::cartesian::{Evaluation, Lanes, PAIRS, PointSource, SourceLanes};
 use crate::simd::{Vector, WIDTH};
 
 /// The lanes of `φ_x, φ_y, φ_z`.
@@ -49,10 +80,27 @@ pub(super) const fn channels(rotation: bool) -> usize {
 
 const _: () = assert!(WIDTH >= TAU + 3, "one potential per lane");
 
-/// The lane that carries the sources' dipoles ([`Plan::p2m`]).
+/// The lane of the floor's `χ`.
+const CHI: usize = 4;
+
+/// The potentials of the floor's images (translation only).
+pub(super) const IMAGE_CHANNELS: usize = CHI + 1;
+
+/// Where the sources' moments go in free space ([`Plan::p2m`]): dipoles
+/// in `ψ`.
 ///
 /// [`Plan::p2m`]: super::cartesian::Plan::p2m
-pub(super) const DIPOLE_LANE: usize = PSI;
+pub(super) const FREE_LANES: SourceLanes = SourceLanes {
+    dipole: PSI,
+    second: None,
+};
+
+/// Where the images' moments go: dipoles in `ψ`, dipoles and quadrupoles
+/// in `χ`.
+pub(super) const IMAGE_LANES: SourceLanes = SourceLanes {
+    dipole: PSI,
+    second: Some(CHI),
+};
 
 /// One source at `delta` from its cell's centre: its charges in every
 /// lane and its dipole `−a² F/3` (ψ's).
@@ -68,7 +116,24 @@ pub(super) fn source(delta: [f64; 3], a: f64, f: [f64; 3], t: Option<[f64; 3]>) 
         delta,
         charges,
         dipole: f.map(|fb| -a * a * fb / 3.0),
+        ..PointSource::default()
     }
+}
+
+/// The floor's image of a source of force `f`, radius `a` and height `h`
+/// above the floor, at `delta` from its (mirrored) cell's centre: the free
+/// source of `−f` with `ψ`'s further charge `2h g_z` and dipole
+/// `(2a²/3) g_z ẑ`, and `χ`'s dipole `h g` and quadrupole `(a²/3) g`, with
+/// `g = (f_x, f_y, −f_z)` (module doc).
+#[inline(always)]
+pub(super) fn image_source(delta: [f64; 3], a: f64, h: f64, f: [f64; 3]) -> PointSource {
+    let mut s = source(delta, a, f.map(|fb| -fb), None);
+    let g = [f[0], f[1], -f[2]];
+    s.charges[PSI] += 2.0 * h * g[2];
+    s.dipole[2] += 2.0 * a * a * g[2] / 3.0;
+    s.second_dipole = g.map(|gb| h * gb);
+    s.z_quadrupole = g.map(|gb| a * a * gb / 3.0);
+    s
 }
 
 /// `PACKED[a][b]`: where [`PAIRS`] keeps `∂_a ∂_b`.
@@ -143,4 +208,127 @@ pub(super) fn velocities<V: Vector, const C: usize>(
         }
     }
     (u, w)
+}
+
+/// The velocities at [`WIDTH`] targets `z` from the centre of a local
+/// expansion of the floor's images evaluated there as `e`, of radii `a` and
+/// heights `h` above the floor: the free form of the channels `φ, ψ` and
+/// `(3/2) [h ∇χ − ẑχ + (a²/3) ∇∂_z χ]` (module doc).
+///
+/// [`WIDTH`]: crate::simd::WIDTH
+#[inline(always)]
+pub(super) fn image_velocities<V: Vector>(
+    e: &Evaluation<V, IMAGE_CHANNELS>,
+    z: [V; 3],
+    a: V,
+    h: V,
+) -> [V; 3] {
+    let (mut u, _) = velocities(e, z, a);
+    let size = a * a * V::splat(1.0 / 3.0);
+    for (i, ui) in u.iter_mut().enumerate() {
+        let mut chi = h.mul_add(e.gradient[i][CHI], size * e.second[PACKED[i][2]][CHI]);
+        if i == 2 {
+            chi = chi - e.value[CHI];
+        }
+        *ui = V::splat(1.5).mul_add(chi, *ui);
+    }
+    u
+}
+
+#[cfg(test)]
+mod tests {
+    //! The images' potentials against the floor's blocks of
+    //! [`crate::kernel::wall`]: one source's moments, expanded about its own
+    //! image point, have no truncation error (the multipole stops at degree
+    //! two) and nor has the local expansion at its own centre to second
+    //! derivatives (order 4), so the two agree to rounding.
+
+    use super::super::cartesian::{Conversions, Plan};
+    use super::*;
+    use crate::kernel::wall::{WallPair, wall_blocks};
+    use crate::simd::{Portable, Real};
+
+    /// The image velocity at `x` (radius `ai`) of a force `f` at `y`
+    /// (radius `aj`), floor at height 0, through the potentials.
+    fn through_potentials(x: [f64; 3], ai: f64, y: [f64; 3], aj: f64, f: [f64; 3]) -> [f64; 3] {
+        let plan = Plan::new(4);
+        let image = [y[0], y[1], -y[2]];
+        let mut full = vec![[0.0; WIDTH]; plan.len()];
+        let mut scratch = vec![0.0; 4 * plan.len()];
+        let s = image_source([0.0; 3], aj, y[2], f);
+        plan.p2m::<Portable>(&[s], IMAGE_LANES, &mut scratch, &mut full);
+        let mut reduced = vec![[0.0; WIDTH]; plan.reduced_len()];
+        plan.reduce(&mut full, &mut reduced);
+        let mut batch = Conversions::<Portable, IMAGE_CHANNELS>::new(&plan);
+        plan.load_batch(&[&reduced], &mut batch);
+        let r = [0, 1, 2].map(|k| Portable::splat(x[k] - image[k]));
+        // ψ about the target's centre, as the tree converts it.
+        shift_psi_lanes(&mut batch.multipoles, r.map(|c| -c));
+        plan.m2l(r, &mut batch);
+        let mut local = vec![[0.0; WIDTH]; plan.len()];
+        plan.add_conversions(&mut batch, &mut local);
+        plan.complete(&mut local);
+        let mut scratch = vec![Portable::splat(0.0); plan.len()];
+        let zero = [Portable::splat(0.0); 3];
+        let e = plan.l2p::<Portable, IMAGE_CHANNELS>(zero, &local, &mut scratch);
+        let u = image_velocities(&e, zero, Portable::splat(ai), Portable::splat(x[2]));
+        u.map(|c| c.store()[0])
+    }
+
+    fn through_blocks(x: [f64; 3], ai: f64, y: [f64; 3], aj: f64, f: [f64; 3]) -> [f64; 3] {
+        let g = WallPair {
+            rx: x[0] - y[0],
+            ry: x[1] - y[1],
+            hi: x[2],
+            hj: y[2],
+            ai2: ai * ai,
+            aj2: aj * aj,
+        };
+        let mut u = [0.0; 3];
+        wall_blocks::<f64, false>(&g)
+            .tt
+            .add_to(g.rx, g.ry, f, &mut u);
+        u
+    }
+
+    #[test]
+    fn the_images_give_the_floors_translation_block() {
+        let cases = [
+            // Far apart, unequal radii.
+            (
+                [0.3, -1.1, 2.5],
+                0.7,
+                [2.0, 0.4, 1.2],
+                1.1,
+                [0.3, -0.8, 0.5],
+            ),
+            // One sphere above the other, touching the floor.
+            ([0.0, 0.0, 5.0], 1.0, [0.0, 0.0, 1.0], 1.0, [0.2, 0.1, -1.0]),
+            // A sphere's own image (the self term).
+            ([1.0, 2.0, 1.5], 1.2, [1.0, 2.0, 1.5], 1.2, [1.0, -0.5, 0.7]),
+            // Radii 1:10, close to the floor.
+            (
+                [4.0, -3.0, 10.5],
+                10.0,
+                [-2.0, 1.0, 1.05],
+                1.0,
+                [-0.4, 0.9, 0.2],
+            ),
+        ];
+        for (x, ai, y, aj, f) in cases {
+            let (u, exact) = (
+                through_potentials(x, ai, y, aj, f),
+                through_blocks(x, ai, y, aj, f),
+            );
+            let size = exact.iter().map(|c| c * c).sum::<f64>().sqrt();
+            for k in 0..3 {
+                assert!(
+                    (u[k] - exact[k]).abs() < 1e-12 * size,
+                    "x {x:?} y {y:?} component {k}: {} vs {}",
+                    u[k],
+                    exact[k]
+                );
+            }
+        }
+    }
 }

@@ -3,11 +3,14 @@
 //! expansions, down the tree (M2L from the far cells, L2L from the parent);
 //! then for every target leaf in parallel its local expansion at each target
 //! (L2P), its near leaves by the direct sum's vector loop, its overlapping
-//! pairs by the kernel's exact forms, and the self terms.
+//! pairs by the kernel's exact forms, and the self terms. Above a floor the
+//! same stages run a second time for the images ([`super::floor`]), with
+//! their own cells, lists and potentials: a [`Layer`].
 
-use super::cartesian::{Conversions, Lanes, P2M_CHUNK, PointSource};
-use super::channels::{self, shift_psi};
-use super::octree::{add_scaled, sub};
+use super::cartesian::{Conversions, Lanes, P2M_CHUNK, Plan, PointSource, SourceLanes};
+use super::channels::{self, IMAGE_CHANNELS, shift_psi};
+use super::floor::Floor;
+use super::octree::{Lists, Node, add_scaled, sub};
 use super::{Prepared, Sums, TreeMobility};
 use crate::kernel::{self, self_rotation, self_translation};
 use crate::neighbors::OverlapLists;
@@ -15,6 +18,7 @@ use crate::operator::direct::{
     Accumulator, FAR_AWAY, LoadBlock, SourceBlock, TARGETS_PER_TASK, Target, accumulate,
     accumulate_in_runs,
 };
+use crate::operator::wall_sum::{WallTarget, accumulate_wall};
 use crate::particles::Particles;
 use crate::ranks::{self, Collective, Shares};
 use crate::simd::{Vector, WIDTH, dispatched};
@@ -68,7 +72,7 @@ impl TreeMobility {
         &self,
         team: &dyn Collective,
         load: &Prepared,
-        multipoles: &[Lanes],
+        multipoles: &Expansions,
         output: &mut [f64],
     ) {
         let s = &self.structure;
@@ -151,11 +155,17 @@ impl TreeMobility {
     fn prepare(&self, input: &[f64]) -> Prepared {
         let n = self.structure.order.len();
         let rotation = self.blocks.rotation();
+        // Spheres that overlap the floor have their columns damped.
+        let damping = self.floor.as_ref().and_then(|f| f.damping.as_deref());
         let f: Vec<[f64; 3]> = self
             .structure
             .order
             .iter()
-            .map(|&k| [input[3 * k], input[3 * k + 1], input[3 * k + 2]])
+            .enumerate()
+            .map(|(i, &k)| {
+                let d = damping.map_or(1.0, |d| d[i]);
+                [input[3 * k], input[3 * k + 1], input[3 * k + 2]].map(|c| d * c)
+            })
             .collect();
         let t: Vec<[f64; 3]> = if rotation {
             self.structure
@@ -191,24 +201,85 @@ impl TreeMobility {
         Prepared { f, t, loads }
     }
 
-    /// Every cell's reduced multipole of the loads,
+    /// The interactions of the spheres with one another.
+    fn free_layer(&self) -> Layer<'_> {
+        Layer {
+            targets: &self.nodes,
+            sources: &self.nodes,
+            lists: &self.structure.lists,
+            has_local: &self.structure.has_local,
+            channels: channels::channels(self.blocks.rotation()),
+        }
+    }
+
+    /// The interactions of the spheres with the floor's images, if above a
+    /// floor.
+    fn image_layer(&self) -> Option<Layer<'_>> {
+        let (floor, lists) = (self.floor.as_ref()?, self.structure.floor_lists.as_ref()?);
+        Some(Layer {
+            targets: &floor.targets,
+            sources: &floor.images,
+            lists: &lists.lists,
+            has_local: &lists.has_local,
+            channels: IMAGE_CHANNELS,
+        })
+    }
+
+    /// Every cell's reduced multipole of the loads, and of their images
+    /// above a floor.
+    fn multipoles(&self, load: &Prepared) -> Expansions {
+        let rotation = self.blocks.rotation();
+        let free = self.layer_multipoles(self.free_layer(), channels::FREE_LANES, |k| {
+            let node = &self.nodes[k];
+            (node.start..node.end)
+                .map(|j| {
+                    let delta = sub(self.x[j], node.centre);
+                    channels::source(delta, self.a[j], load.f[j], rotation.then(|| load.t[j]))
+                })
+                .collect()
+        });
+        let images = self
+            .floor
+            .as_ref()
+            .zip(self.image_layer())
+            .map(|(floor, layer)| {
+                self.layer_multipoles(layer, channels::IMAGE_LANES, |k| {
+                    let node = &floor.images[k];
+                    (node.start..node.end)
+                        .map(|j| {
+                            let delta = floor.image_offset(&self.x, j, k);
+                            channels::image_source(delta, self.a[j], floor.heights[j], load.f[j])
+                        })
+                        .collect()
+                })
+            });
+        Expansions { free, images }
+    }
+
+    /// Every source cell's reduced multipole in `layer`,
     /// [`super::cartesian::reduced_count`]`(p)` coefficients per cell: the
-    /// leaves from their spheres, then the inner cells from their children,
-    /// deepest level first.
-    fn multipoles(&self, load: &Prepared) -> Vec<Lanes> {
+    /// leaves from their `sources` (by node index), moments in `lanes`, then
+    /// the inner cells from their children, deepest level first.
+    fn layer_multipoles(
+        &self,
+        layer: Layer<'_>,
+        lanes: SourceLanes,
+        sources: impl Fn(usize) -> Vec<PointSource> + Sync,
+    ) -> Vec<Lanes> {
         let len = self.plan.reduced_len();
-        let mut m = vec![[0.0; WIDTH]; self.nodes.len() * len];
+        let cells = layer.sources;
+        let mut m = vec![[0.0; WIDTH]; cells.len() * len];
         m.par_chunks_mut(len)
             .enumerate()
-            .filter(|(k, _)| self.nodes[*k].children == 0)
-            .for_each(|(k, out)| leaf_multipole(self, k, load, out));
+            .filter(|(k, _)| cells[*k].children == 0)
+            .for_each(|(k, out)| leaf_multipole(&self.plan, &sources(k), lanes, out));
         for &(s, e) in self.structure.levels.iter().rev() {
             let (head, children) = m.split_at_mut(e * len);
             head[s * len..]
                 .par_chunks_mut(len)
                 .enumerate()
-                .filter(|(k, _)| self.nodes[s + k].children > 0)
-                .for_each(|(k, out)| parent_multipole(self, s + k, children, e, out));
+                .filter(|(k, _)| cells[s + k].children > 0)
+                .for_each(|(k, out)| parent_multipole(&self.plan, cells, s + k, children, e, out));
         }
         m
     }
@@ -225,7 +296,7 @@ impl TreeMobility {
         &self,
         leaves: &[usize],
         load: &Prepared,
-        multipoles: &[Lanes],
+        multipoles: &Expansions,
     ) -> Vec<Vec<Sums>> {
         let mut needed = vec![false; self.nodes.len()];
         for &l in leaves {
@@ -242,10 +313,27 @@ impl TreeMobility {
             .collect()
     }
 
-    /// Every cell's local expansion (those of `needed` alone, if given),
-    /// parents before children: the parent's translated here plus the far
-    /// cells' reduced multipoles converted.
-    fn locals(&self, multipoles: &[Lanes], needed: Option<&[bool]>) -> Vec<Lanes> {
+    /// Every cell's local expansions (those of `needed` alone, if given)
+    /// of the spheres and of the floor's images.
+    fn locals(&self, multipoles: &Expansions, needed: Option<&[bool]>) -> Expansions {
+        Expansions {
+            free: self.layer_locals(self.free_layer(), &multipoles.free, needed),
+            images: self
+                .image_layer()
+                .zip(multipoles.images.as_ref())
+                .map(|(layer, m)| self.layer_locals(layer, m, needed)),
+        }
+    }
+
+    /// Every target cell's local expansion in `layer` (those of `needed`
+    /// alone, if given), parents before children: the parent's translated
+    /// here plus the far cells' reduced multipoles converted.
+    fn layer_locals(
+        &self,
+        layer: Layer<'_>,
+        multipoles: &[Lanes],
+        needed: Option<&[bool]>,
+    ) -> Vec<Lanes> {
         let len = self.plan.len();
         let mut l = vec![[0.0; WIDTH]; self.nodes.len() * len];
         for &(s, e) in &self.structure.levels {
@@ -253,8 +341,8 @@ impl TreeMobility {
             level[..(e - s) * len]
                 .par_chunks_mut(len)
                 .enumerate()
-                .filter(|(k, _)| self.structure.has_local[s + k] && needed.is_none_or(|n| n[s + k]))
-                .for_each(|(k, out)| local(self, s + k, parents, multipoles, out));
+                .filter(|(k, _)| layer.has_local[s + k] && needed.is_none_or(|n| n[s + k]))
+                .for_each(|(k, out)| local(self, &layer, s + k, parents, multipoles, out));
         }
         l
     }
@@ -396,55 +484,73 @@ impl TreeMobility {
     }
 }
 
+/// One kind of interaction that the tree expands: the spheres' with one
+/// another, or with the floor's images ([`super::floor`]). Both have the
+/// tree's cells (as sets of spheres) and depths; they differ in where the
+/// cells are, in their interaction lists and in the potentials expanded.
+#[derive(Clone, Copy)]
+struct Layer<'a> {
+    /// The cells as targets: the centres of the local expansions.
+    targets: &'a [Node],
+    /// The cells as sources: the centres of the multipoles.
+    sources: &'a [Node],
+    lists: &'a Lists,
+    /// Whether a target cell's local expansion is not zero.
+    has_local: &'a [bool],
+    /// The potentials expanded ([`channels::channels`] or
+    /// [`IMAGE_CHANNELS`]).
+    channels: usize,
+}
+
+/// Multipoles or local expansions of every cell: the spheres', and the
+/// floor's images' above a floor.
+pub(super) struct Expansions {
+    free: Vec<Lanes>,
+    images: Option<Vec<Lanes>>,
+}
+
 dispatched! {
-    /// The reduced multipole of leaf `k` from its spheres (P2M).
-    fn leaf_multipole => leaf_multipole_with(tree: &TreeMobility, k: usize, load: &Prepared, out: &mut [Lanes]) -> ()
+    /// The reduced multipole of a leaf from its `sources` (P2M), their
+    /// moments in `lanes`.
+    fn leaf_multipole => leaf_multipole_with(plan: &Plan, sources: &[PointSource], lanes: SourceLanes, out: &mut [Lanes]) -> ()
 }
 
 #[inline(always)]
 fn leaf_multipole_with<V: Vector>(
-    tree: &TreeMobility,
-    k: usize,
-    load: &Prepared,
+    plan: &Plan,
+    sources: &[PointSource],
+    lanes: SourceLanes,
     out: &mut [Lanes],
 ) {
-    let plan = &tree.plan;
-    let node = &tree.nodes[k];
-    let rotation = tree.blocks.rotation();
-    let sources: Vec<PointSource> = (node.start..node.end)
-        .map(|j| {
-            let delta = sub(tree.x[j], node.centre);
-            channels::source(delta, tree.a[j], load.f[j], rotation.then(|| load.t[j]))
-        })
-        .collect();
     let mut scratch = vec![0.0; P2M_CHUNK * plan.len()];
     let mut full = vec![[0.0; WIDTH]; plan.len()];
-    plan.p2m::<V>(&sources, channels::DIPOLE_LANE, &mut scratch, &mut full);
+    plan.p2m::<V>(sources, lanes, &mut scratch, &mut full);
     plan.reduce(&mut full, out);
 }
 
 dispatched! {
-    /// The reduced multipole of inner cell `k` from its children's
-    /// reduced multipoles (M2M), which `children` holds from node `first` on.
-    fn parent_multipole => parent_multipole_with(tree: &TreeMobility, k: usize, children: &[Lanes], first: usize, out: &mut [Lanes]) -> ()
+    /// The reduced multipole of inner cell `k` of `cells` from its
+    /// children's reduced multipoles (M2M), which `children` holds from
+    /// node `first` on.
+    fn parent_multipole => parent_multipole_with(plan: &Plan, cells: &[Node], k: usize, children: &[Lanes], first: usize, out: &mut [Lanes]) -> ()
 }
 
 #[inline(always)]
 fn parent_multipole_with<V: Vector>(
-    tree: &TreeMobility,
+    plan: &Plan,
+    cells: &[Node],
     k: usize,
     children: &[Lanes],
     first: usize,
     out: &mut [Lanes],
 ) {
-    let plan = &tree.plan;
     let len = plan.reduced_len();
-    let node = &tree.nodes[k];
+    let node = &cells[k];
     let mut scratch = vec![0.0; plan.len()];
     let mut full = vec![[0.0; WIDTH]; plan.len()];
     let mut moved = vec![[0.0; WIDTH]; len];
     for c in node.first_child..node.first_child + node.children {
-        let h = sub(tree.nodes[c].centre, node.centre);
+        let h = sub(cells[c].centre, node.centre);
         moved.copy_from_slice(&children[(c - first) * len..(c - first + 1) * len]);
         shift_psi(&mut moved, h);
         plan.m2m::<V>(h, &moved, &mut scratch, &mut full);
@@ -453,60 +559,61 @@ fn parent_multipole_with<V: Vector>(
 }
 
 dispatched! {
-    /// The local expansion of cell `k`: its parent's (in `parents`)
-    /// translated (L2L) plus its far cells' reduced multipoles converted
-    /// (M2L), then completed.
-    fn local => local_with(tree: &TreeMobility, k: usize, parents: &[Lanes], multipoles: &[Lanes], out: &mut [Lanes]) -> ()
+    /// The local expansion of target cell `k` of `layer`: its parent's (in
+    /// `parents`) translated (L2L) plus its far cells' reduced multipoles
+    /// converted (M2L), then completed.
+    fn local => local_with(tree: &TreeMobility, layer: &Layer, k: usize, parents: &[Lanes], multipoles: &[Lanes], out: &mut [Lanes]) -> ()
 }
 
 #[inline(always)]
 fn local_with<V: Vector>(
     tree: &TreeMobility,
+    layer: &Layer,
     k: usize,
     parents: &[Lanes],
     multipoles: &[Lanes],
     out: &mut [Lanes],
 ) {
-    let s = &tree.structure;
     let plan = &tree.plan;
     let len = plan.len();
-    let node = &tree.nodes[k];
+    let node = &layer.targets[k];
     let mut scratch = vec![0.0; len];
-    let parent = s.parent[k] as usize;
-    if k > 0 && s.has_local[parent] {
-        let h = sub(node.centre, tree.nodes[parent].centre);
+    let parent = tree.structure.parent[k] as usize;
+    if k > 0 && layer.has_local[parent] {
+        let h = sub(node.centre, layer.targets[parent].centre);
         let mut parent_local = parents[parent * len..(parent + 1) * len].to_vec();
         shift_psi(&mut parent_local, [-h[0], -h[1], -h[2]]);
         plan.l2l::<V>(h, &parent_local, &mut scratch, out);
     }
-    if tree.blocks.rotation() {
-        convert_far::<V, { channels::channels(true) }>(tree, k, multipoles, out);
-    } else {
-        convert_far::<V, { channels::channels(false) }>(tree, k, multipoles, out);
+    const FREE: usize = channels::channels(false);
+    const ROTATION: usize = channels::channels(true);
+    match layer.channels {
+        FREE => convert_far::<V, FREE>(plan, layer, k, multipoles, out),
+        IMAGE_CHANNELS => convert_far::<V, IMAGE_CHANNELS>(plan, layer, k, multipoles, out),
+        _ => convert_far::<V, ROTATION>(plan, layer, k, multipoles, out),
     }
     plan.complete(out);
 }
 
-/// Adds the conversions (M2L) of the far cells of cell `k` to the
-/// coefficients with `n₃ ≤ 1` of its local expansion `out`, [`WIDTH`] far
-/// cells at a time, one per vector lane, `C` potentials each.
+/// Adds the conversions (M2L) of the far cells of target cell `k` of
+/// `layer` to the coefficients with `n₃ ≤ 1` of its local expansion `out`,
+/// [`WIDTH`] far cells at a time, one per vector lane, `C` potentials each.
 #[inline(always)]
 fn convert_far<V: Vector, const C: usize>(
-    tree: &TreeMobility,
+    plan: &Plan,
+    layer: &Layer,
     k: usize,
     multipoles: &[Lanes],
     out: &mut [Lanes],
 ) {
-    let s = &tree.structure;
-    let plan = &tree.plan;
-    let (fs, fe) = s.lists.far_ranges[k];
+    let (fs, fe) = layer.lists.far_ranges[k];
     if fe == fs {
         return;
     }
-    let centre = tree.nodes[k].centre;
+    let centre = layer.targets[k].centre;
     let reduced_len = plan.reduced_len();
     let mut batch = Conversions::<V, C>::new(plan);
-    for group in s.lists.far[fs as usize..fe as usize].chunks(WIDTH) {
+    for group in layer.lists.far[fs as usize..fe as usize].chunks(WIDTH) {
         let cells: Vec<&[Lanes]> = group
             .iter()
             .map(|&far| &multipoles[far as usize * reduced_len..(far as usize + 1) * reduced_len])
@@ -514,7 +621,7 @@ fn convert_far<V: Vector, const C: usize>(
         plan.load_batch(&cells, &mut batch);
         // Lanes past the group's end convert zero multipoles from the first
         // cell's distance, so that their derivatives stay finite.
-        let distance = |far: u32| sub(centre, tree.nodes[far as usize].centre);
+        let distance = |far: u32| sub(centre, layer.sources[far as usize].centre);
         let mut r = [distance(group[0]); WIDTH];
         for (lane, &far) in r.iter_mut().zip(group) {
             *lane = distance(far);
@@ -528,7 +635,7 @@ fn convert_far<V: Vector, const C: usize>(
 
 dispatched! {
     /// Velocities (and angular velocities) of the targets of leaf `l`.
-    fn leaf_sums => leaf_sums_with(tree: &TreeMobility, l: usize, load: &Prepared, locals: &[Lanes]) -> Vec<Sums>
+    fn leaf_sums => leaf_sums_with(tree: &TreeMobility, l: usize, load: &Prepared, locals: &Expansions) -> Vec<Sums>
 }
 
 #[inline(always)]
@@ -536,7 +643,7 @@ fn leaf_sums_with<V: Vector>(
     tree: &TreeMobility,
     l: usize,
     load: &Prepared,
-    locals: &[Lanes],
+    locals: &Expansions,
 ) -> Vec<Sums> {
     if tree.blocks.rotation() {
         leaf_sums_blocks::<V, true>(tree, l, load, locals)
@@ -547,19 +654,23 @@ fn leaf_sums_with<V: Vector>(
 
 /// The targets of leaf `l`: the near leaves by the direct sum's vector loop
 /// (far form, overlapping pairs masked), the overlapping pairs by their
-/// exact forms, the self terms, and the leaf's local expansion.
+/// exact forms, the self terms, and the leaf's local expansion; above a
+/// floor, the near leaves' images by the floor's vector loop and the local
+/// expansion of the images, and the rows of spheres that overlap the floor
+/// damped.
 #[inline(always)]
 fn leaf_sums_blocks<V: Vector, const ROTATION: bool>(
     tree: &TreeMobility,
     l: usize,
     load: &Prepared,
-    locals: &[Lanes],
+    locals: &Expansions,
 ) -> Vec<Sums> {
     let s = &tree.structure;
     let plan = &tree.plan;
     let k = s.leaves[l];
     let node = &tree.nodes[k];
     let (ns, ne) = s.lists.near_ranges[k];
+    let floor = tree.floor.as_deref().zip(s.floor_lists.as_ref());
     // Plain loops, no closures: everything here must inline into the
     // vector-feature caller to be compiled with its instructions.
     let mut out = Vec::with_capacity(node.end - node.start);
@@ -575,19 +686,69 @@ fn leaf_sums_blocks<V: Vector, const ROTATION: bool>(
                 &mut acc,
             );
         }
+        if let Some((floor, lists)) = floor {
+            let target = WallTarget::at([tree.x[i][0], tree.x[i][1]], floor.heights[i], tree.a[i]);
+            let (fs, fe) = lists.lists.near_ranges[k];
+            for &src in &lists.lists.near[fs as usize..fe as usize] {
+                let (b0, b1) = s.block_ranges[src as usize];
+                accumulate_wall::<V, ROTATION>(
+                    &floor.blocks[b0..b1],
+                    &load.loads[b0..b1],
+                    &target,
+                    &mut acc,
+                );
+            }
+        }
         let (mut u, mut w) = acc.sums();
         tree.add_overlaps_and_self(i, load, &mut u, &mut w);
         out.push((u, w));
     }
     if s.has_local[k] {
-        let local = &locals[k * plan.len()..(k + 1) * plan.len()];
+        let local = &locals.free[k * plan.len()..(k + 1) * plan.len()];
         if ROTATION {
             add_local_expansion::<V, { channels::channels(true) }>(tree, k, local, &mut out);
         } else {
             add_local_expansion::<V, { channels::channels(false) }>(tree, k, local, &mut out);
         }
     }
+    if let Some((floor, lists)) = floor {
+        if let (true, Some(images)) = (lists.has_local[k], &locals.images) {
+            let local = &images[k * plan.len()..(k + 1) * plan.len()];
+            add_image_expansion::<V>(tree, floor, k, local, &mut out);
+        }
+        if let Some(d) = &floor.damping {
+            for (sums, &di) in out.iter_mut().zip(&d[node.start..node.end]) {
+                sums.0 = sums.0.map(|c| di * c);
+                sums.1 = sums.1.map(|c| di * c);
+            }
+        }
+    }
     out
+}
+
+/// The `WIDTH` targets of leaf cell `k` from `first` (fewer at the leaf's
+/// end), as offsets `z` from `centre` of the points `at(i)` and radii, in
+/// lanes; lanes past the leaf's end are at the centre with radius 0.
+#[inline(always)]
+fn target_lanes<V: Vector>(
+    tree: &TreeMobility,
+    range: Range<usize>,
+    centre: [f64; 3],
+    at: impl Fn(usize) -> [f64; 3],
+) -> ([V; 3], V) {
+    let mut z = [[0.0; WIDTH]; 3];
+    let mut a = [0.0; WIDTH];
+    for (lane, i) in range.enumerate() {
+        let p = at(i);
+        for c in 0..3 {
+            z[c][lane] = p[c] - centre[c];
+        }
+        a[lane] = tree.a[i];
+    }
+    (
+        [V::load(&z[0]), V::load(&z[1]), V::load(&z[2])],
+        V::load(&a),
+    )
 }
 
 /// Adds the velocities from the local expansion `local` of leaf cell `k`
@@ -604,19 +765,9 @@ fn add_local_expansion<V: Vector, const C: usize>(
     let mut scratch = vec![V::splat(0.0); tree.plan.len()];
     for first in (node.start..node.end).step_by(WIDTH) {
         let last = (first + WIDTH).min(node.end);
-        // Lanes past the leaf's end evaluate at the centre, radius 0, and
-        // are dropped.
-        let mut z = [[0.0; WIDTH]; 3];
-        let mut a = [0.0; WIDTH];
-        for (lane, i) in (first..last).enumerate() {
-            for (zc, (x, centre)) in z.iter_mut().zip(tree.x[i].iter().zip(&node.centre)) {
-                zc[lane] = x - centre;
-            }
-            a[lane] = tree.a[i];
-        }
-        let z = [V::load(&z[0]), V::load(&z[1]), V::load(&z[2])];
+        let (z, a) = target_lanes::<V>(tree, first..last, node.centre, |i| tree.x[i]);
         let e = tree.plan.l2p::<V, C>(z, local, &mut scratch);
-        let (u, w) = channels::velocities(&e, z, V::load(&a));
+        let (u, w) = channels::velocities(&e, z, a);
         let (u, w) = (u.map(V::store), w.map(V::store));
         for (lane, sums) in out[first - node.start..last - node.start]
             .iter_mut()
@@ -625,6 +776,38 @@ fn add_local_expansion<V: Vector, const C: usize>(
             for c in 0..3 {
                 sums.0[c] += u[c][lane];
                 sums.1[c] += w[c][lane];
+            }
+        }
+    }
+}
+
+/// Adds the velocities from the local expansion of the floor's images
+/// `local` of leaf cell `k` (L2P, at the wall positions) to `out`, the sums
+/// of its targets, [`WIDTH`] targets at a time.
+#[inline(always)]
+fn add_image_expansion<V: Vector>(
+    tree: &TreeMobility,
+    floor: &Floor,
+    k: usize,
+    local: &[Lanes],
+    out: &mut [Sums],
+) {
+    let node = &floor.targets[k];
+    let mut scratch = vec![V::splat(0.0); tree.plan.len()];
+    for first in (node.start..node.end).step_by(WIDTH) {
+        let last = (first + WIDTH).min(node.end);
+        let at = |i| floor.wall_position(&tree.x, i);
+        let (z, a) = target_lanes::<V>(tree, first..last, node.centre, at);
+        let mut h = [1.0; WIDTH];
+        h[..last - first].copy_from_slice(&floor.heights[first..last]);
+        let e = tree.plan.l2p::<V, IMAGE_CHANNELS>(z, local, &mut scratch);
+        let u = channels::image_velocities(&e, z, a, V::load(&h)).map(V::store);
+        for (lane, sums) in out[first - node.start..last - node.start]
+            .iter_mut()
+            .enumerate()
+        {
+            for (s, uc) in sums.0.iter_mut().zip(&u) {
+                *s += uc[lane];
             }
         }
     }
@@ -649,7 +832,9 @@ fn exact_sums_with<V: Vector>(
 }
 
 /// [`exact_sums`]: every source by the direct sum's tiled vector loop,
-/// then the overlapping pairs and self terms.
+/// then the overlapping pairs and self terms; above a floor, every image by
+/// the floor's vector loop, and the rows of spheres that overlap the floor
+/// damped.
 #[inline(always)]
 fn exact_sums_blocks<V: Vector, const ROTATION: bool>(
     tree: &TreeMobility,
@@ -665,11 +850,22 @@ fn exact_sums_blocks<V: Vector, const ROTATION: bool>(
         acc.push(Accumulator::zero());
     }
     accumulate_in_runs::<V, ROTATION>(&tree.source_blocks, &load.loads, &points, &mut acc);
+    if let Some(floor) = tree.floor.as_deref() {
+        for (&i, sums) in targets.iter().zip(&mut acc) {
+            let target = WallTarget::at([tree.x[i][0], tree.x[i][1]], floor.heights[i], tree.a[i]);
+            accumulate_wall::<V, ROTATION>(&floor.blocks, &load.loads, &target, sums);
+        }
+    }
     let mut out = Vec::with_capacity(targets.len());
     for (&i, sums) in targets.iter().zip(&acc) {
         let (mut u, mut w) = sums.sums();
         tree.add_overlaps_and_self(i, load, &mut u, &mut w);
-        out.push([u[0], u[1], u[2], w[0], w[1], w[2]]);
+        let d = tree
+            .floor
+            .as_ref()
+            .and_then(|f| f.damping.as_ref())
+            .map_or(1.0, |d| d[i]);
+        out.push([u[0], u[1], u[2], w[0], w[1], w[2]].map(|c| d * c));
     }
     out
 }

@@ -30,6 +30,7 @@
 mod cartesian;
 mod channels;
 mod evaluate;
+mod floor;
 mod octree;
 
 use super::direct::{LoadBlock, SourceBlock};
@@ -40,6 +41,7 @@ use crate::ranks::Shares;
 use cartesian::Plan;
 pub use evaluate::StageSeconds;
 use evaluate::{overlap_lists, pack_sources};
+use floor::{Floor, FloorLists};
 use octree::{
     Lists, Node, build, fit_nodes, interaction_lists, leaf_layout, levels, morton_order, parents,
     sorted_spheres,
@@ -97,6 +99,8 @@ struct Structure {
     /// for padding).
     block_ranges: Vec<(usize, usize)>,
     slots: Vec<Option<usize>>,
+    /// Above a floor, the interaction lists with the images' cells.
+    floor_lists: Option<FloorLists>,
 }
 
 /// The octree mobility operator (its clones share every array).
@@ -118,6 +122,8 @@ pub struct TreeMobility {
     source_blocks: Arc<Vec<SourceBlock>>,
     /// Overlapping pairs, by sorted index: summed with the exact forms.
     overlaps: Arc<OverlapLists>,
+    /// Above a floor, its images at these positions.
+    floor: Option<Arc<Floor>>,
     /// Under `mpirun`, the leaves of each rank, cut at the first shared
     /// product and kept by the refits, whose leaves are the same
     /// ([`crate::ranks`]).
@@ -137,8 +143,15 @@ struct Prepared {
 }
 
 impl TreeMobility {
-    /// Builds the tree and the interaction lists for `particles`.
+    /// Builds the tree and the interaction lists for `particles`. Above a
+    /// floor the tree carries the images for translation alone: asking it
+    /// for rotation there is refused before this is reached
+    /// ([`crate::error::Error::TreeWithFloor`]).
     pub fn new(particles: &Particles, blocks: Blocks, params: TreeParams) -> Self {
+        assert!(
+            particles.domain.floor().is_none() || !blocks.rotation(),
+            "the tree's images of a floor are for translation only"
+        );
         let params = TreeParams {
             order: params.order.min(MAX_ORDER),
             ..params
@@ -155,7 +168,7 @@ impl TreeMobility {
         // The interaction lists and the overlapping pairs (a grid search,
         // crate::neighbors) are independent: build them side by side.
         let (lists, overlaps) = rayon::join(
-            || interaction_lists(&nodes, &levels, params.theta),
+            || interaction_lists(&nodes, &nodes, &levels, params.theta),
             || overlap_lists(&x, &a),
         );
         let mut has_local = vec![false; nodes.len()];
@@ -167,6 +180,11 @@ impl TreeMobility {
         let mut leaves_by_position: Vec<usize> = (0..leaves.len()).collect();
         leaves_by_position.sort_unstable_by_key(|&l| nodes[leaves[l]].start);
         let source_blocks = pack_sources(&slots, &x, &a);
+        let floor = particles
+            .domain
+            .floor()
+            .map(|level| Floor::new(level, &nodes, &slots, &x, &a));
+        let floor_lists = floor.as_ref().map(|f| f.lists(&levels, params.theta));
         Self {
             blocks,
             params,
@@ -180,6 +198,7 @@ impl TreeMobility {
                 lists,
                 block_ranges,
                 slots,
+                floor_lists,
             }),
             plan: Arc::new(Plan::new(usize::from(params.order))),
             x: Arc::new(x),
@@ -187,6 +206,7 @@ impl TreeMobility {
             nodes: Arc::new(nodes),
             source_blocks: Arc::new(source_blocks),
             overlaps: Arc::new(overlaps),
+            floor: floor.map(Arc::new),
             shares: Arc::default(),
         }
     }
@@ -219,6 +239,10 @@ impl TreeMobility {
         let (x, a) = sorted_spheres(particles, &structure.order);
         let mut nodes = self.nodes.to_vec();
         fit_nodes(&mut nodes, &x, &a);
+        let floor = particles
+            .domain
+            .floor()
+            .map(|level| Arc::new(Floor::new(level, &nodes, &structure.slots, &x, &a)));
         Self {
             blocks: self.blocks,
             params: self.params,
@@ -226,6 +250,7 @@ impl TreeMobility {
             plan: Arc::clone(&self.plan),
             source_blocks: Arc::new(pack_sources(&structure.slots, &x, &a)),
             overlaps: Arc::new(overlap_lists(&x, &a)),
+            floor,
             x: Arc::new(x),
             a: Arc::new(a),
             nodes: Arc::new(nodes),
@@ -251,6 +276,7 @@ impl TreeMobility {
             nodes: Arc::clone(&self.nodes),
             source_blocks: Arc::clone(&self.source_blocks),
             overlaps: Arc::clone(&self.overlaps),
+            floor: self.floor.clone(),
             shares: Arc::clone(&self.shares),
         }
     }

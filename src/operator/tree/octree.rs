@@ -222,10 +222,19 @@ pub(super) fn separated(t: &Node, s: &Node, theta: f64) -> bool {
 /// source on to its children unless the source is the larger. Every
 /// (target sphere, source sphere) pair is then counted once, in the far
 /// list of one ancestor of the target or the near list of its leaf.
-pub(super) fn interaction_lists(nodes: &[Node], levels: &[(usize, usize)], theta: f64) -> Lists {
-    let parent = parents(nodes);
-    let mut far_of = vec![Vec::new(); nodes.len()];
-    let mut near_of = vec![Vec::new(); nodes.len()];
+///
+/// `targets` and `sources` are the same cells (as sets of spheres), placed
+/// apart for the floor's images (whose cells are the mirror images of the
+/// targets') and the same for the spheres among themselves.
+pub(super) fn interaction_lists(
+    targets: &[Node],
+    sources: &[Node],
+    levels: &[(usize, usize)],
+    theta: f64,
+) -> Lists {
+    let parent = parents(targets);
+    let mut far_of = vec![Vec::new(); targets.len()];
+    let mut near_of = vec![Vec::new(); targets.len()];
     let mut handed: Vec<Vec<u32>> = vec![vec![0]];
     let mut handed_from = 0;
     for &(s, e) in levels {
@@ -237,7 +246,7 @@ pub(super) fn interaction_lists(nodes: &[Node], levels: &[(usize, usize)], theta
                 } else {
                     &handed[parent[t] as usize - handed_from]
                 };
-                visit(nodes, t, given, theta)
+                visit(targets, sources, t, given, theta)
             })
             .collect();
         handed = Vec::with_capacity(results.len());
@@ -269,12 +278,18 @@ pub(super) fn interaction_lists(nodes: &[Node], levels: &[(usize, usize)], theta
 
 /// The far sources, near leaves and sources handed on of target `t`, given
 /// the sources `given` by its parent.
-fn visit(nodes: &[Node], t: usize, given: &[u32], theta: f64) -> (Vec<u32>, Vec<u32>, Vec<u32>) {
-    let target = &nodes[t];
+fn visit(
+    targets: &[Node],
+    sources: &[Node],
+    t: usize,
+    given: &[u32],
+    theta: f64,
+) -> (Vec<u32>, Vec<u32>, Vec<u32>) {
+    let target = &targets[t];
     let (mut far, mut near, mut pass) = (Vec::new(), Vec::new(), Vec::new());
     let mut stack: Vec<u32> = given.iter().rev().copied().collect();
     while let Some(k) = stack.pop() {
-        let s = &nodes[k as usize];
+        let s = &sources[k as usize];
         if separated(target, s, theta) {
             far.push(k);
         } else if target.children == 0 {

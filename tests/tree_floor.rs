@@ -1,0 +1,196 @@
+//! The octree above a floor (docs/MODEL.md §11) against the exact direct
+//! sum with the floor's image terms: exact when nothing is expanded (also
+//! for spheres overlapping the floor, whose rows and columns are damped),
+//! converging as θ → 0 and as the order grows, within the asked accuracy
+//! for clouds landing on the floor, far above it and polydisperse, for
+//! settling and random loads; refits keep the floor.
+
+mod common;
+
+use sediment::Particles;
+use sediment::domain::Domain;
+use sediment::operator::far_field::tree_for_accuracy;
+use sediment::operator::{Blocks, DirectMobility, TreeMobility, TreeParams};
+use sediment::solver::LinearOperator;
+
+const BLOCKS: Blocks = Blocks::Translation;
+
+fn product(op: &impl LinearOperator, v: &[f64]) -> Vec<f64> {
+    let mut out = vec![0.0; v.len()];
+    op.apply(v, &mut out);
+    out
+}
+
+fn relative_error(a: &[f64], exact: &[f64]) -> f64 {
+    common::relative_difference(a, exact)
+}
+
+/// `n` random spheres of radii `a_lo..a_hi` in a box of side `side` whose
+/// lowest sphere is `gap` above a floor at z = −7.
+fn above_floor(seed: u64, n: usize, radii: (f64, f64), side: f64, gap: f64) -> Particles {
+    let floor = -7.0;
+    let box_ = common::random_spheres(seed, n, radii.0, radii.1, side);
+    let low = box_.z.iter().copied().fold(f64::INFINITY, f64::min);
+    Particles::from_spheres((0..box_.len()).map(|k| {
+        let a = box_.radius[k];
+        let z = floor + gap + a + (box_.z[k] - low);
+        ([box_.x[k], box_.y[k], z], a)
+    }))
+    .in_domain(Domain::Floor { z: floor })
+}
+
+/// Weights plus a sideways part: a settling cloud's load, not exactly
+/// vertical.
+fn settling(p: &Particles) -> Vec<f64> {
+    let noise = common::random_vector(9, 3 * p.len());
+    (0..3 * p.len())
+        .map(|i| {
+            let a3 = p.radius[i / 3].powi(3);
+            if i % 3 == 2 { -a3 } else { 0.1 * a3 * noise[i] }
+        })
+        .collect()
+}
+
+#[test]
+fn nothing_expanded_is_the_direct_sum_with_the_floor() {
+    // Dense spheres touching the floor, some sunk into it (damped).
+    let mut p = above_floor(4, 400, (0.5, 2.0), 12.0, 0.0);
+    for k in (0..p.len()).step_by(7) {
+        p.z[k] -= 0.3 * p.radius[k];
+    }
+    let params = TreeParams {
+        theta: 0.0,
+        leaf_size: 8,
+        ..TreeParams::default()
+    };
+    let v = common::random_vector(17, 3 * p.len());
+    let exact = product(&DirectMobility::new(&p, BLOCKS), &v);
+    let e = relative_error(&product(&TreeMobility::new(&p, BLOCKS, params), &v), &exact);
+    // The same terms in another order (single-sphere leaves expanded at
+    // their own centres, which is exact at order 4): rounding, 1e-13.
+    assert!(e < 1e-13, "{e}");
+}
+
+#[test]
+fn error_falls_as_theta_shrinks_and_the_order_grows() {
+    let p = above_floor(5, 3000, (0.5, 1.5), 60.0, 1.0);
+    let v = common::random_vector(3, 3 * p.len());
+    let exact = product(&DirectMobility::new(&p, BLOCKS), &v);
+    let error = |theta, order| {
+        let params = TreeParams {
+            theta,
+            order,
+            ..TreeParams::default()
+        };
+        relative_error(&product(&TreeMobility::new(&p, BLOCKS, params), &v), &exact)
+    };
+    let mut last = f64::INFINITY;
+    for theta in [0.8, 0.6, 0.4, 0.2] {
+        let e = error(theta, 4);
+        // Order 4: the error falls about as θ⁵; each step at least halves it.
+        assert!(e < 0.5 * last, "θ = {theta}: {e} after {last}");
+        last = e;
+    }
+    let mut last = f64::INFINITY;
+    for order in [2, 4, 6, 8, 10, 12] {
+        let e = error(0.6, order);
+        // At θ = 0.6 two more orders gain about 0.6² ≈ 1/3 at least.
+        assert!(e < last / 2.5, "order {order}: {e} after {last}");
+        last = e;
+    }
+}
+
+#[test]
+fn asked_accuracy_is_met_above_the_floor() {
+    let clouds = [
+        ("landing", above_floor(6, 3000, (0.5, 1.5), 50.0, 0.05)),
+        ("far above", above_floor(7, 2000, (0.5, 1.5), 30.0, 80.0)),
+        (
+            "polydisperse 1:10",
+            above_floor(8, 2000, (0.3, 3.0), 70.0, 0.0),
+        ),
+    ];
+    for (name, p) in &clouds {
+        let exact_of = |v: &[f64]| product(&DirectMobility::new(p, BLOCKS), v);
+        for (load, v) in [
+            ("settling", settling(p)),
+            ("random", common::random_vector(17, 3 * p.len())),
+        ] {
+            let exact = exact_of(&v);
+            for accuracy in [1e-3, 1e-6, 1e-9] {
+                let (tree, report) = tree_for_accuracy(p, BLOCKS, accuracy, &[&v], String::new());
+                // The true error over every sphere, not only the sampled ones.
+                let e = relative_error(&product(&tree, &v), &exact);
+                assert!(
+                    e <= accuracy,
+                    "{name} {load} ε = {accuracy}: error {e}, θ = {:?}, order {:?}, \
+                     sampled {:?}",
+                    report.theta,
+                    report.order,
+                    report.estimated_error
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn refitted_tree_keeps_the_floor() {
+    // θ = 0 expands nothing: both are the exact sum, whatever the cells.
+    let p = above_floor(9, 300, (0.5, 1.5), 20.0, 0.5);
+    let moved = Particles::from_spheres(
+        (0..p.len()).map(|k| ([p.x[k] + 0.3, p.y[k], p.z[k] - 0.4], p.radius[k])),
+    )
+    .in_domain(p.domain);
+    let params = TreeParams {
+        theta: 0.0,
+        ..TreeParams::default()
+    };
+    let refit = TreeMobility::new(&p, BLOCKS, params).refit(&moved);
+    let v = settling(&moved);
+    let exact = product(&DirectMobility::new(&moved, BLOCKS), &v);
+    let e = relative_error(&product(&refit, &v), &exact);
+    assert!(e < 1e-13, "{e}");
+}
+
+/// The floor's part alone (the product above the floor minus the one in
+/// unbounded fluid, both trees having the same cells and lists for the
+/// spheres among themselves) converges with the order: the images'
+/// expansions are tested on their own, not hidden below the free part.
+#[test]
+fn the_images_part_converges_with_the_order() {
+    for (name, gap) in [("landing", 0.05), ("far above", 80.0)] {
+        let p = above_floor(10, 2000, (0.5, 1.5), 40.0, gap);
+        let free = Particles {
+            domain: Domain::Unbounded,
+            ..p.clone()
+        };
+        let v = common::random_vector(5, 3 * p.len());
+        let wall_part = |a: Vec<f64>, b: Vec<f64>| -> Vec<f64> {
+            a.iter().zip(&b).map(|(x, y)| x - y).collect()
+        };
+        let exact = wall_part(
+            product(&DirectMobility::new(&p, BLOCKS), &v),
+            product(&DirectMobility::new(&free, BLOCKS), &v),
+        );
+        let mut last = f64::INFINITY;
+        for order in [2, 4, 6, 8, 10, 12] {
+            let params = TreeParams {
+                theta: 0.6,
+                order,
+                ..TreeParams::default()
+            };
+            let tree = wall_part(
+                product(&TreeMobility::new(&p, BLOCKS, params), &v),
+                product(&TreeMobility::new(&free, BLOCKS, params), &v),
+            );
+            let e = relative_error(&tree, &exact);
+            assert!(e < last / 2.5, "{name} order {order}: {e} after {last}");
+            last = e;
+        }
+        // The truncation bound θ^(p+1) = 0.6¹³ ≈ 1.3e-3 (measured: 1.5e-4
+        // landing, where the images of the lowest cells are nearest, 3e-7
+        // far above).
+        assert!(last < 1.3e-3, "{name} order 12: {last}");
+    }
+}
