@@ -73,6 +73,8 @@ pub struct Sets {
     pub cluster_sparse: usize,
     /// Sizes of the floor's direct-sum products.
     pub floor_sizes: Vec<usize>,
+    /// Sizes and asked accuracies of the tree above the floor.
+    pub floor_tree: Vec<(usize, f64)>,
     /// The ranks' strong scaling: spheres of the solves, of the resistance
     /// solve and of the run.
     pub ranks_sizes: (usize, usize, usize),
@@ -133,6 +135,7 @@ impl Sets {
             inertial_runs: vec![(10_000, 1.0, 1e-3)],
             cluster_sparse: 99_000,
             floor_sizes: vec![2_000, 8_000, 20_000],
+            floor_tree: vec![(20_000, 1e-3), (20_000, 1e-6), (100_000, 1e-3)],
             ranks_sizes: (20_000, 5_000, 2_000),
             ranks_replicated: vec![20_000, 100_000],
             stokes: vec![1e-6, 1e-3, 1e-1, 1.0, 10.0],
@@ -181,6 +184,7 @@ impl Sets {
             inertial_runs: vec![(1_000, 0.5, 1e-3)],
             cluster_sparse: 19_000,
             floor_sizes: vec![500, 2_000],
+            floor_tree: vec![(5_000, 1e-3)],
             ranks_sizes: (2_000, 500, 200),
             ranks_replicated: vec![2_000],
             stokes: vec![1e-3, 1.0],
@@ -1239,7 +1243,7 @@ fn inertial_table(
 }
 
 fn floor_section(r: &mut Report, sets: &Sets) {
-    r.section("The floor: the direct sum with its image terms");
+    r.section("The floor: the direct sum and the tree with its image terms");
     r.text(
         "One direct-sum product of the bench cloud (unit spheres, volume fraction 5%) \
          above a no-slip floor (docs/MODEL.md §11: every source's image on every \
@@ -1268,6 +1272,45 @@ fn floor_section(r: &mut Report, sets: &Sets) {
             "unbounded s",
             "above the floor s",
             "ratio",
+        ],
+        &rows,
+    );
+    r.text(
+        "The tree above the floor (docs/MODEL.md §11: every sphere's image a source of \
+         its own, in the tree's cells mirrored; translation): the same cloud with its \
+         lowest sphere one radius above the floor, weights for loads. The accuracy \
+         control chooses θ and the order for the asked accuracy above the floor (its \
+         time, `choose`, includes the builds and the sampled exact sums); one product of \
+         that tree, of the tree it chooses for the same cloud in unbounded fluid and of \
+         the exact sum above the floor, timed alternately, medians of 3; the tree's \
+         error is against the exact sum over every sphere.",
+    );
+    let mut rows = Vec::new();
+    for &(n, accuracy) in &sets.floor_tree {
+        let row = super::floor::floor_tree(n, accuracy);
+        rows.push(vec![
+            row.n.to_string(),
+            format!("{:.0e}", row.accuracy),
+            format!("{:.2} / {}", row.theta, row.order),
+            format!("{:.1e}", row.error),
+            secs(row.choose_seconds),
+            secs(row.tree_seconds),
+            secs(row.free_tree_seconds),
+            secs(row.exact_seconds),
+            format!("{:.2}", row.tree_seconds / row.exact_seconds),
+        ]);
+    }
+    r.table(
+        &[
+            "spheres",
+            "asked",
+            "θ / order",
+            "error",
+            "choose s",
+            "tree above floor s",
+            "tree unbounded s",
+            "exact above floor s",
+            "tree / exact",
         ],
         &rows,
     );
