@@ -38,9 +38,6 @@ pub enum Error {
     },
     /// The far-field tree has no matrix for dense LU to factor.
     TreeWithLu,
-    /// The tree was asked for above a floor with rotation: it carries the
-    /// floor's image terms for translation alone.
-    TreeWithFloor,
     /// The integrator asked for does not integrate the scene's model.
     IntegratorMismatch {
         /// The scene file.
@@ -124,12 +121,6 @@ impl fmt::Display for Error {
             Self::TreeWithLu => write!(
                 f,
                 "far_field = \"tree\" has no matrix to factor: use method = \"gmres\" with it"
-            ),
-            Self::TreeWithFloor => write!(
-                f,
-                "far_field = \"tree\" carries a floor's image terms for translation alone, and \
-                 this model has rotation: use \"exact\" (or \"auto\", which takes exact pair \
-                 sums above a floor with rotation)"
             ),
             Self::IntegratorMismatch {
                 scene,

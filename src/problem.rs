@@ -165,7 +165,7 @@ pub fn apply_mobility(
     settings: &SolverSettings,
     loads: &[f64],
 ) -> Result<(Vec<f64>, SolveStats), Error> {
-    refuse_tree_where_unsupported(settings, p, blocks)?;
+    refuse_tree_where_unsupported(settings)?;
     let n = p.len();
     let mut stats = SolveStats::default();
     let mut velocities = vec![0.0; blocks.dim(n)];
@@ -205,7 +205,7 @@ pub fn solve_resistance(
     settings: &SolverSettings,
     velocities: &[f64],
 ) -> Result<(Vec<f64>, SolveStats), Error> {
-    refuse_tree_where_unsupported(settings, p, blocks)?;
+    refuse_tree_where_unsupported(settings)?;
     let n = p.len();
     let dim = blocks.dim(n);
     let mut stats = SolveStats::default();
@@ -214,7 +214,7 @@ pub fn solve_resistance(
     let residual_op;
     match settings.method {
         Method::Gmres => {
-            let (tree, reason) = wants_tree(settings.far_field, p, blocks, settings.accuracy);
+            let (tree, reason) = wants_tree(settings.far_field, p, settings.accuracy);
             let pre = ResistancePreconditioner::choose(p, blocks);
             stats.preconditioner = pre.to_string();
             if tree {
@@ -269,18 +269,10 @@ pub fn solve_resistance(
     Ok((loads, stats))
 }
 
-/// Refuses the tree where it cannot serve: with dense LU, and above a
-/// floor with rotation.
-fn refuse_tree_where_unsupported(
-    settings: &SolverSettings,
-    p: &Particles,
-    blocks: Blocks,
-) -> Result<(), Error> {
+/// Refuses the tree where it cannot serve: with dense LU.
+fn refuse_tree_where_unsupported(settings: &SolverSettings) -> Result<(), Error> {
     if settings.far_field == FarField::Tree && settings.method == Method::Lu {
         return Err(Error::TreeWithLu);
-    }
-    if settings.far_field == FarField::Tree && p.domain.floor().is_some() && blocks.rotation() {
-        return Err(Error::TreeWithFloor);
     }
     Ok(())
 }

@@ -143,30 +143,41 @@ fn resistance_by_gmres_and_lu_agree() {
     }
 }
 
-/// The tree carries the floor's images for translation alone: asked for
-/// on the command line above a floor with rotation (floor_pair.toml has
-/// it), `solve` and `run` refuse it with a message that says so (a scene
-/// asking for it is refused when read: tests/scene_input.rs).
+/// The tree carries the floor's images, with rotation too: `solve` of the
+/// 1000-sphere cloud above the floor by the tree at accuracy 1e-6 gives
+/// the exact sums' velocities and angular velocities to that accuracy
+/// (relative 2-norm over every sphere; the contract is the relative error
+/// of the generalised velocity, docs/MODEL.md §8).
 #[test]
-fn the_tree_is_refused_above_a_floor_with_rotation() {
-    let scene = scenario("floor_pair.toml");
-    let out_dir = temp("tree_above_floor");
-    for args in [
-        vec!["solve", scene.as_str(), "--far-field", "tree"],
-        vec![
-            "run",
+fn the_tree_above_a_floor_gives_the_exact_sums_velocities() {
+    let scene = scenario("floor_cloud_1000.toml");
+    let solve = |far_field: &str| {
+        let out = sediment(&[
+            "solve",
             scene.as_str(),
+            "--rotation",
             "--far-field",
-            "tree",
-            "--out",
-            out_dir.to_str().unwrap(),
-        ],
-    ] {
-        let out = sediment(&args);
-        assert!(!out.status.success(), "{args:?} succeeded");
-        let err = String::from_utf8(out.stderr).unwrap();
-        assert!(err.contains("floor"), "{args:?}: {err}");
+            far_field,
+            "--accuracy",
+            "1e-6",
+        ]);
+        assert!(
+            out.status.success(),
+            "{far_field}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        rows(&String::from_utf8(out.stdout).unwrap())
+    };
+    let (tree, exact) = (solve("tree"), solve("exact"));
+    let (mut diff, mut size) = (0.0, 0.0);
+    for (t, e) in tree.iter().zip(&exact) {
+        for c in 5..11 {
+            diff += (t[c] - e[c]).powi(2);
+            size += e[c] * e[c];
+        }
     }
+    let error = (diff / size).sqrt();
+    assert!(error <= 1e-6, "relative error {error:e}");
 }
 
 #[test]

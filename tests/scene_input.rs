@@ -297,13 +297,6 @@ const MALFORMED: &[(&str, usize, &str, &str)] = &[
         "domain.wall",
         "unknown field",
     ),
-    (
-        "[solver]\nfar_field = \"tree\"\n[physics]\nrotation = true\n[domain]\nfloor = 0.0\n\
-         [[particle]]\nposition = [0.0, 0.0, 3.0]\n",
-        2,
-        "solver.far_field",
-        "for translation alone",
-    ),
 ];
 
 #[test]

@@ -1,9 +1,10 @@
 //! The octree above a floor (docs/MODEL.md §11) against the exact direct
 //! sum with the floor's image terms: exact when nothing is expanded (also
 //! for spheres overlapping the floor, whose rows and columns are damped),
-//! converging as θ → 0 and as the order grows, within the asked accuracy
-//! for clouds landing on the floor, far above it and polydisperse, for
-//! settling and random loads; refits keep the floor.
+//! converging as θ → 0 and as the order grows (the images' part alone
+//! too), within the asked accuracy for clouds landing on the floor, far
+//! above it and polydisperse, for settling and random loads, with and
+//! without rotation; refits keep the floor.
 
 mod common;
 
@@ -13,7 +14,7 @@ use sediment::operator::far_field::tree_for_accuracy;
 use sediment::operator::{Blocks, DirectMobility, TreeMobility, TreeParams};
 use sediment::solver::LinearOperator;
 
-const BLOCKS: Blocks = Blocks::Translation;
+const BOTH: [Blocks; 2] = [Blocks::Translation, Blocks::TranslationRotation];
 
 fn product(op: &impl LinearOperator, v: &[f64]) -> Vec<f64> {
     let mut out = vec![0.0; v.len()];
@@ -25,7 +26,7 @@ fn relative_error(a: &[f64], exact: &[f64]) -> f64 {
     common::relative_difference(a, exact)
 }
 
-/// `n` random spheres of radii `a_lo..a_hi` in a box of side `side` whose
+/// `n` random spheres of radii `radii` in a box of side `side` whose
 /// lowest sphere is `gap` above a floor at z = −7.
 fn above_floor(seed: u64, n: usize, radii: (f64, f64), side: f64, gap: f64) -> Particles {
     let floor = -7.0;
@@ -39,16 +40,23 @@ fn above_floor(seed: u64, n: usize, radii: (f64, f64), side: f64, gap: f64) -> P
     .in_domain(Domain::Floor { z: floor })
 }
 
-/// Weights plus a sideways part: a settling cloud's load, not exactly
-/// vertical.
-fn settling(p: &Particles) -> Vec<f64> {
-    let noise = common::random_vector(9, 3 * p.len());
-    (0..3 * p.len())
-        .map(|i| {
-            let a3 = p.radius[i / 3].powi(3);
-            if i % 3 == 2 { -a3 } else { 0.1 * a3 * noise[i] }
+/// Weights plus a sideways part (a settling cloud's load, not exactly
+/// vertical) and, with rotation, small torques.
+fn settling(p: &Particles, blocks: Blocks) -> Vec<f64> {
+    let n = p.len();
+    let noise = common::random_vector(9, blocks.dim(n));
+    (0..blocks.dim(n))
+        .map(|i| match i {
+            i if i >= 3 * n => 0.1 * noise[i],
+            i if i % 3 == 2 => -p.radius[i / 3].powi(3),
+            i => 0.1 * p.radius[i / 3].powi(3) * noise[i],
         })
         .collect()
+}
+
+/// Pseudo-random forces and torques: the load of a Krylov vector.
+fn random(p: &Particles, blocks: Blocks) -> Vec<f64> {
+    common::random_vector(17, blocks.dim(p.len()))
 }
 
 #[test]
@@ -63,40 +71,91 @@ fn nothing_expanded_is_the_direct_sum_with_the_floor() {
         leaf_size: 8,
         ..TreeParams::default()
     };
-    let v = common::random_vector(17, 3 * p.len());
-    let exact = product(&DirectMobility::new(&p, BLOCKS), &v);
-    let e = relative_error(&product(&TreeMobility::new(&p, BLOCKS, params), &v), &exact);
-    // The same terms in another order (single-sphere leaves expanded at
-    // their own centres, which is exact at order 4): rounding, 1e-13.
-    assert!(e < 1e-13, "{e}");
+    for blocks in BOTH {
+        let v = random(&p, blocks);
+        let exact = product(&DirectMobility::new(&p, blocks), &v);
+        let e = relative_error(&product(&TreeMobility::new(&p, blocks, params), &v), &exact);
+        // The same terms in another order (single-sphere leaves expanded at
+        // their own centres, which is exact at order 4): rounding, 1e-13.
+        assert!(e < 1e-13, "{blocks:?}: {e}");
+    }
 }
 
 #[test]
 fn error_falls_as_theta_shrinks_and_the_order_grows() {
     let p = above_floor(5, 3000, (0.5, 1.5), 60.0, 1.0);
-    let v = common::random_vector(3, 3 * p.len());
-    let exact = product(&DirectMobility::new(&p, BLOCKS), &v);
-    let error = |theta, order| {
-        let params = TreeParams {
-            theta,
-            order,
-            ..TreeParams::default()
+    for blocks in BOTH {
+        let v = random(&p, blocks);
+        let exact = product(&DirectMobility::new(&p, blocks), &v);
+        let error = |theta, order| {
+            let params = TreeParams {
+                theta,
+                order,
+                ..TreeParams::default()
+            };
+            relative_error(&product(&TreeMobility::new(&p, blocks, params), &v), &exact)
         };
-        relative_error(&product(&TreeMobility::new(&p, BLOCKS, params), &v), &exact)
-    };
-    let mut last = f64::INFINITY;
-    for theta in [0.8, 0.6, 0.4, 0.2] {
-        let e = error(theta, 4);
-        // Order 4: the error falls about as θ⁵; each step at least halves it.
-        assert!(e < 0.5 * last, "θ = {theta}: {e} after {last}");
-        last = e;
+        let mut last = f64::INFINITY;
+        for theta in [0.8, 0.6, 0.4, 0.2] {
+            let e = error(theta, 4);
+            // Order 4: the error falls about as θ⁵; each step at least halves it.
+            assert!(e < 0.5 * last, "{blocks:?} θ = {theta}: {e} after {last}");
+            last = e;
+        }
+        let mut last = f64::INFINITY;
+        for order in [2, 4, 6, 8, 10, 12] {
+            let e = error(0.6, order);
+            // At θ = 0.6 two more orders gain about 0.6² ≈ 1/3 at least.
+            assert!(e < last / 2.5, "{blocks:?} order {order}: {e} after {last}");
+            last = e;
+        }
     }
-    let mut last = f64::INFINITY;
-    for order in [2, 4, 6, 8, 10, 12] {
-        let e = error(0.6, order);
-        // At θ = 0.6 two more orders gain about 0.6² ≈ 1/3 at least.
-        assert!(e < last / 2.5, "order {order}: {e} after {last}");
-        last = e;
+}
+
+/// The floor's part alone (the product above the floor minus the one in
+/// unbounded fluid, both trees having the same cells and lists for the
+/// spheres among themselves) converges with the order: the images'
+/// expansions are tested on their own, not hidden below the free part.
+#[test]
+fn the_images_part_converges_with_the_order() {
+    for (name, gap) in [("landing", 0.05), ("far above", 80.0)] {
+        let p = above_floor(10, 2000, (0.5, 1.5), 40.0, gap);
+        let free = Particles {
+            domain: Domain::Unbounded,
+            ..p.clone()
+        };
+        for blocks in BOTH {
+            let v = random(&p, blocks);
+            let wall_part = |a: Vec<f64>, b: Vec<f64>| -> Vec<f64> {
+                a.iter().zip(&b).map(|(x, y)| x - y).collect()
+            };
+            let exact = wall_part(
+                product(&DirectMobility::new(&p, blocks), &v),
+                product(&DirectMobility::new(&free, blocks), &v),
+            );
+            let mut last = f64::INFINITY;
+            for order in [2, 4, 6, 8, 10, 12] {
+                let params = TreeParams {
+                    theta: 0.6,
+                    order,
+                    ..TreeParams::default()
+                };
+                let tree = wall_part(
+                    product(&TreeMobility::new(&p, blocks, params), &v),
+                    product(&TreeMobility::new(&free, blocks, params), &v),
+                );
+                let e = relative_error(&tree, &exact);
+                assert!(
+                    e < last / 2.5,
+                    "{name} {blocks:?} order {order}: {e} after {last}"
+                );
+                last = e;
+            }
+            // The truncation bound θ^(p+1) = 0.6¹³ ≈ 1.3e-3 (measured, 3N:
+            // 1.5e-4 landing, where the images of the lowest cells are
+            // nearest, 3e-7 far above).
+            assert!(last < 1.3e-3, "{name} {blocks:?} order 12: {last}");
+        }
     }
 }
 
@@ -111,24 +170,27 @@ fn asked_accuracy_is_met_above_the_floor() {
         ),
     ];
     for (name, p) in &clouds {
-        let exact_of = |v: &[f64]| product(&DirectMobility::new(p, BLOCKS), v);
-        for (load, v) in [
-            ("settling", settling(p)),
-            ("random", common::random_vector(17, 3 * p.len())),
-        ] {
-            let exact = exact_of(&v);
-            for accuracy in [1e-3, 1e-6, 1e-9] {
-                let (tree, report) = tree_for_accuracy(p, BLOCKS, accuracy, &[&v], String::new());
-                // The true error over every sphere, not only the sampled ones.
-                let e = relative_error(&product(&tree, &v), &exact);
-                assert!(
-                    e <= accuracy,
-                    "{name} {load} ε = {accuracy}: error {e}, θ = {:?}, order {:?}, \
-                     sampled {:?}",
-                    report.theta,
-                    report.order,
-                    report.estimated_error
-                );
+        for blocks in BOTH {
+            let exact_of = |v: &[f64]| product(&DirectMobility::new(p, blocks), v);
+            for (load, v) in [
+                ("settling", settling(p, blocks)),
+                ("random", random(p, blocks)),
+            ] {
+                let exact = exact_of(&v);
+                for accuracy in [1e-3, 1e-6, 1e-9] {
+                    let (tree, report) =
+                        tree_for_accuracy(p, blocks, accuracy, &[&v], String::new());
+                    // The true error over every sphere, not only the sampled ones.
+                    let e = relative_error(&product(&tree, &v), &exact);
+                    assert!(
+                        e <= accuracy,
+                        "{name} {blocks:?} {load} ε = {accuracy}: error {e}, θ = {:?}, \
+                         order {:?}, sampled {:?}",
+                        report.theta,
+                        report.order,
+                        report.estimated_error
+                    );
+                }
             }
         }
     }
@@ -146,51 +208,11 @@ fn refitted_tree_keeps_the_floor() {
         theta: 0.0,
         ..TreeParams::default()
     };
-    let refit = TreeMobility::new(&p, BLOCKS, params).refit(&moved);
-    let v = settling(&moved);
-    let exact = product(&DirectMobility::new(&moved, BLOCKS), &v);
-    let e = relative_error(&product(&refit, &v), &exact);
-    assert!(e < 1e-13, "{e}");
-}
-
-/// The floor's part alone (the product above the floor minus the one in
-/// unbounded fluid, both trees having the same cells and lists for the
-/// spheres among themselves) converges with the order: the images'
-/// expansions are tested on their own, not hidden below the free part.
-#[test]
-fn the_images_part_converges_with_the_order() {
-    for (name, gap) in [("landing", 0.05), ("far above", 80.0)] {
-        let p = above_floor(10, 2000, (0.5, 1.5), 40.0, gap);
-        let free = Particles {
-            domain: Domain::Unbounded,
-            ..p.clone()
-        };
-        let v = common::random_vector(5, 3 * p.len());
-        let wall_part = |a: Vec<f64>, b: Vec<f64>| -> Vec<f64> {
-            a.iter().zip(&b).map(|(x, y)| x - y).collect()
-        };
-        let exact = wall_part(
-            product(&DirectMobility::new(&p, BLOCKS), &v),
-            product(&DirectMobility::new(&free, BLOCKS), &v),
-        );
-        let mut last = f64::INFINITY;
-        for order in [2, 4, 6, 8, 10, 12] {
-            let params = TreeParams {
-                theta: 0.6,
-                order,
-                ..TreeParams::default()
-            };
-            let tree = wall_part(
-                product(&TreeMobility::new(&p, BLOCKS, params), &v),
-                product(&TreeMobility::new(&free, BLOCKS, params), &v),
-            );
-            let e = relative_error(&tree, &exact);
-            assert!(e < last / 2.5, "{name} order {order}: {e} after {last}");
-            last = e;
-        }
-        // The truncation bound θ^(p+1) = 0.6¹³ ≈ 1.3e-3 (measured: 1.5e-4
-        // landing, where the images of the lowest cells are nearest, 3e-7
-        // far above).
-        assert!(last < 1.3e-3, "{name} order 12: {last}");
+    for blocks in BOTH {
+        let refit = TreeMobility::new(&p, blocks, params).refit(&moved);
+        let v = settling(&moved, blocks);
+        let exact = product(&DirectMobility::new(&moved, blocks), &v);
+        let e = relative_error(&product(&refit, &v), &exact);
+        assert!(e < 1e-13, "{blocks:?}: {e}");
     }
 }

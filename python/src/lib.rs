@@ -34,7 +34,7 @@ pyo3::create_exception!(
 fn to_py(e: Error) -> PyErr {
     match e {
         Error::Scene(e) => SceneError::new_err(e.to_string()),
-        e @ (Error::InvalidArgument { .. } | Error::TreeWithLu | Error::TreeWithFloor) => {
+        e @ (Error::InvalidArgument { .. } | Error::TreeWithLu) => {
             PyValueError::new_err(e.to_string())
         }
         e => PyRuntimeError::new_err(e.to_string()),
@@ -120,27 +120,13 @@ fn method(name: &str) -> PyResult<Method> {
 }
 
 /// `floor`: none (unbounded fluid), or a finite height below every sphere
-/// (centres `x`, radii `a`), with a far field that carries it (the tree
-/// does for translation alone).
-fn domain(
-    floor: Option<f64>,
-    x: &[f64],
-    a: &[f64],
-    far_field: &str,
-    rotation: bool,
-) -> PyResult<Domain> {
+/// (centres `x`, radii `a`).
+fn domain(floor: Option<f64>, x: &[f64], a: &[f64]) -> PyResult<Domain> {
     let Some(z) = floor else {
         return Ok(Domain::Unbounded);
     };
     if !z.is_finite() {
         return Err(value_error("floor", &format!("a finite height, found {z}")));
-    }
-    if far_field == "tree" && rotation {
-        return Err(value_error(
-            "far_field",
-            "\"exact\" or \"auto\" with a floor and rotation=True: the tree carries the \
-             floor's image terms for translation alone",
-        ));
     }
     match (0..a.len()).find(|&k| x[3 * k + 2] - z < a[k]) {
         Some(k) => Err(value_error(
@@ -292,7 +278,7 @@ impl Mobility {
             Some(r) => self::radii(r, n)?,
             None => vec![1.0; n],
         };
-        let domain = self::domain(floor, &x, &a, far_field, rotation)?;
+        let domain = self::domain(floor, &x, &a)?;
         if let Some(t) = threads.filter(|t| !(1..=threads::MAX_THREADS).contains(t)) {
             return Err(value_error(
                 "threads",

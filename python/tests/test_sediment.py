@@ -165,10 +165,6 @@ def test_forces_on_the_tree_meet_the_asked_accuracy():
         (lambda: sediment.Mobility([[0, 0, 0]]).solve([[0, 0, 1]], tolerance=0.0), "tolerance"),
         (lambda: sediment.Mobility([[0, 0, 5]], floor=np.nan), "floor"),
         (lambda: sediment.Mobility([[0, 0, 5], [0, 0, 0.5]], floor=0.0), "positions"),
-        (
-            lambda: sediment.Mobility([[0, 0, 5]], floor=0.0, far_field="tree", rotation=True),
-            "far_field",
-        ),
     ],
 )
 def test_bad_input_raises_value_error_naming_the_argument(call, argument):
@@ -207,13 +203,17 @@ def test_the_floor_mobility_is_symmetric_and_apply_equals_dense(cloud):
 
 
 def test_the_tree_above_the_floor_meets_its_accuracy(cloud):
-    # docs/MODEL.md §11: the tree carries the floor's images (translation).
+    # docs/MODEL.md §11: the tree carries the floor's images; the contract
+    # is the relative 2-norm error of the generalised velocity.
     s = sediment.load_scene(cloud)
     x, a = s["positions"], s["radii"]
     floor = float((x[:, 2] - a).min()) - 0.5
-    exact = sediment.Mobility(x, a, floor=floor, far_field="exact").apply(s["weights"])
-    tree = sediment.Mobility(x, a, floor=floor, far_field="tree", accuracy=1e-6)
-    assert relative(tree.apply(s["weights"]), exact) <= 1e-6
+    rng = np.random.default_rng(5)
+    F, T = rng.standard_normal(x.shape), rng.standard_normal(x.shape)
+    exact = sediment.Mobility(x, a, rotation=True, floor=floor, far_field="exact")
+    tree = sediment.Mobility(x, a, rotation=True, floor=floor, far_field="tree", accuracy=1e-6)
+    stacked = lambda m: np.concatenate([v.ravel() for v in m.apply(F, T)])
+    assert relative(stacked(tree), stacked(exact)) <= 1e-6
     assert tree.info["far_field"] == "tree"
 
 

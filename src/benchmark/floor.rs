@@ -57,6 +57,7 @@ pub fn floor_products(n: usize, blocks: Blocks) -> FloorRow {
 /// The tree above the floor at one asked accuracy.
 pub struct FloorTreeRow {
     pub n: usize,
+    pub blocks: Blocks,
     pub accuracy: f64,
     /// Seconds of the accuracy control's choice (builds and checks).
     pub choose_seconds: f64,
@@ -73,14 +74,20 @@ pub struct FloorTreeRow {
 }
 
 /// The bench cloud of `n` unit spheres (volume fraction 5%) with its lowest
-/// sphere one radius above a floor, weights for loads: the tree the accuracy
-/// control chooses above the floor and in unbounded fluid, and the exact sum
-/// above the floor, each product timed alternately (medians of 3).
-pub fn floor_tree(n: usize, accuracy: f64) -> FloorTreeRow {
+/// sphere one radius above a floor, weights for loads (and, with rotation,
+/// torques of a tenth of a weight's size): the tree the accuracy control
+/// chooses above the floor and in unbounded fluid, and the exact sum above
+/// the floor, each product timed alternately (medians of 3).
+pub fn floor_tree(n: usize, accuracy: f64, blocks: Blocks) -> FloorTreeRow {
     let free = cloud(n, 0.05, 3).particles;
     let above = landing(&free);
-    let blocks = Blocks::Translation;
-    let weights: Vec<f64> = (0..3 * n).map(|k| if k % 3 == 2 { -1.0 } else { 0.0 }).collect();
+    let weights: Vec<f64> = (0..blocks.dim(n))
+        .map(|k| match k {
+            k if k >= 3 * n => ((k * 7919) % 1000) as f64 / 5000.0 - 0.1,
+            k if k % 3 == 2 => -1.0,
+            _ => 0.0,
+        })
+        .collect();
     let clock = Instant::now();
     let (tree, report) = tree_for_accuracy(&above, blocks, accuracy, &[&weights], String::new());
     let choose_seconds = clock.elapsed().as_secs_f64();
@@ -103,6 +110,7 @@ pub fn floor_tree(n: usize, accuracy: f64) -> FloorTreeRow {
     .sqrt();
     FloorTreeRow {
         n,
+        blocks,
         accuracy,
         choose_seconds,
         tree_seconds,

@@ -73,8 +73,8 @@ pub struct Sets {
     pub cluster_sparse: usize,
     /// Sizes of the floor's direct-sum products.
     pub floor_sizes: Vec<usize>,
-    /// Sizes and asked accuracies of the tree above the floor.
-    pub floor_tree: Vec<(usize, f64)>,
+    /// Sizes, asked accuracies and blocks of the tree above the floor.
+    pub floor_tree: Vec<(usize, f64, Blocks)>,
     /// The ranks' strong scaling: spheres of the solves, of the resistance
     /// solve and of the run.
     pub ranks_sizes: (usize, usize, usize),
@@ -135,7 +135,12 @@ impl Sets {
             inertial_runs: vec![(10_000, 1.0, 1e-3)],
             cluster_sparse: 99_000,
             floor_sizes: vec![2_000, 8_000, 20_000],
-            floor_tree: vec![(20_000, 1e-3), (20_000, 1e-6), (100_000, 1e-3)],
+            floor_tree: vec![
+                (20_000, 1e-3, Blocks::Translation),
+                (20_000, 1e-6, Blocks::Translation),
+                (100_000, 1e-3, Blocks::Translation),
+                (20_000, 1e-3, Blocks::TranslationRotation),
+            ],
             ranks_sizes: (20_000, 5_000, 2_000),
             ranks_replicated: vec![20_000, 100_000],
             stokes: vec![1e-6, 1e-3, 1e-1, 1.0, 10.0],
@@ -184,7 +189,10 @@ impl Sets {
             inertial_runs: vec![(1_000, 0.5, 1e-3)],
             cluster_sparse: 19_000,
             floor_sizes: vec![500, 2_000],
-            floor_tree: vec![(5_000, 1e-3)],
+            floor_tree: vec![
+                (5_000, 1e-3, Blocks::Translation),
+                (2_000, 1e-3, Blocks::TranslationRotation),
+            ],
             ranks_sizes: (2_000, 500, 200),
             ranks_replicated: vec![2_000],
             stokes: vec![1e-3, 1.0],
@@ -1277,8 +1285,9 @@ fn floor_section(r: &mut Report, sets: &Sets) {
     );
     r.text(
         "The tree above the floor (docs/MODEL.md §11: every sphere's image a source of \
-         its own, in the tree's cells mirrored; translation): the same cloud with its \
-         lowest sphere one radius above the floor, weights for loads. The accuracy \
+         its own, in the tree's cells mirrored): the same cloud with its \
+         lowest sphere one radius above the floor, weights for loads (with rotation, \
+         torques of a tenth of a weight's size too). The accuracy \
          control chooses θ and the order for the asked accuracy above the floor (its \
          time, `choose`, includes the builds and the sampled exact sums); one product of \
          that tree, of the tree it chooses for the same cloud in unbounded fluid and of \
@@ -1286,10 +1295,11 @@ fn floor_section(r: &mut Report, sets: &Sets) {
          error is against the exact sum over every sphere.",
     );
     let mut rows = Vec::new();
-    for &(n, accuracy) in &sets.floor_tree {
-        let row = super::floor::floor_tree(n, accuracy);
+    for &(n, accuracy, blocks) in &sets.floor_tree {
+        let row = super::floor::floor_tree(n, accuracy, blocks);
         rows.push(vec![
             row.n.to_string(),
+            blocks_name(row.blocks).into(),
             format!("{:.0e}", row.accuracy),
             format!("{:.2} / {}", row.theta, row.order),
             format!("{:.1e}", row.error),
@@ -1303,6 +1313,7 @@ fn floor_section(r: &mut Report, sets: &Sets) {
     r.table(
         &[
             "spheres",
+            "unknowns",
             "asked",
             "θ / order",
             "error",

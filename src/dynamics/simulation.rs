@@ -20,7 +20,7 @@ use crate::error::Error;
 use crate::operator::Blocks;
 use crate::operator::far_field::{FarFieldChoice, FarFieldReport, Operator};
 use crate::scene::{Integrator, Scene};
-use crate::settings::{FarField, SolverSettings};
+use crate::settings::SolverSettings;
 use crate::validation::cloud;
 use serde::{Deserialize, Serialize};
 
@@ -207,16 +207,8 @@ pub struct Simulation<'a> {
 
 impl<'a> Simulation<'a> {
     /// Chooses the model and the integrator for `scene`; refuses an
-    /// integrator that does not fit the model, and the tree above a floor
-    /// with rotation (asked for on the command line: a scene asking for it
-    /// is refused when read).
+    /// integrator that does not fit the model.
     pub fn new(scene: &'a Scene, model: Model, options: RunOptions) -> Result<Self, Error> {
-        if options.solver.far_field == FarField::Tree
-            && scene.particles.domain.floor().is_some()
-            && model.rotation
-        {
-            return Err(Error::TreeWithFloor);
-        }
         let blocks = Blocks::from_rotation(model.rotation);
         let (far_field, first) = choose_far_field(scene, &options.solver, blocks);
         let (scheme, mut scheme_reason) = choose_scheme(

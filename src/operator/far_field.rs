@@ -176,23 +176,12 @@ impl FarFieldReport {
     }
 }
 
-/// Whether to use the tree for the `blocks` of the spheres `p`: asked
-/// for, or `auto` and large enough for `accuracy` ([`tree_from`]). Above a
-/// floor with rotation the tree is never taken: it carries the floor's
-/// images for translation alone (docs/MODEL.md §11), and asking for it
-/// there is refused before this is reached
-/// ([`crate::error::Error::TreeWithFloor`]).
-pub fn wants_tree(asked: FarField, p: &Particles, blocks: Blocks, accuracy: f64) -> (bool, String) {
+/// Whether to use the tree for the spheres `p`: asked for, or `auto` and
+/// large enough for `accuracy` ([`tree_from`]; above a floor too, where
+/// the tree carries the floor's images, docs/MODEL.md §11).
+pub fn wants_tree(asked: FarField, p: &Particles, accuracy: f64) -> (bool, String) {
     let n = p.len();
     let from = tree_from(accuracy);
-    if p.domain.floor().is_some() && blocks.rotation() && asked != FarField::Exact {
-        return (
-            false,
-            "above a floor with rotation: exact pair sums with the floor's image terms, \
-             which the octree carries for translation alone"
-                .into(),
-        );
-    }
     match asked {
         FarField::Exact => (false, "asked for: exact pair sums".into()),
         FarField::Tree => (true, "asked for: the octree".into()),
@@ -237,7 +226,7 @@ impl FarFieldChoice {
         settings: &SolverSettings,
         checks: &[&[f64]],
     ) -> (Self, Operator) {
-        let (tree, reason) = wants_tree(settings.far_field, p, blocks, settings.accuracy);
+        let (tree, reason) = wants_tree(settings.far_field, p, settings.accuracy);
         if tree {
             let (tree, report) = tree_for_accuracy(p, blocks, settings.accuracy, checks, reason);
             let choice = Self {

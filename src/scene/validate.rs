@@ -2,7 +2,7 @@
 //! overlap check, each failure naming the file, line and key.
 
 use super::error::{SceneError, Source};
-use super::format::{FarField, Inertia, RawCloud, RawFromFile, RawLattice, RawScene, Vec3};
+use super::format::{Inertia, RawCloud, RawFromFile, RawLattice, RawScene, Vec3};
 use super::from_file;
 use super::generate;
 use super::{
@@ -249,7 +249,7 @@ pub fn parse(src: Source<'_>) -> Result<Scene> {
     if !physics.allow_overlap {
         reject_overlaps(&c, &spheres)?;
     }
-    let domain = domain(&c, &raw, &solver, physics.rotation)?;
+    let domain = domain(&c, &raw)?;
     if let Domain::Floor { z } = domain {
         reject_below_floor(&c, &spheres, z, physics.allow_overlap)?;
     }
@@ -269,28 +269,14 @@ pub fn parse(src: Source<'_>) -> Result<Scene> {
     })
 }
 
-/// `[domain]`: unbounded, or a floor (whose image terms the tree carries
-/// for translation alone, so `far_field = "tree"` is refused with one and
-/// `rotation`).
-fn domain(c: &Checker, raw: &RawScene, solver: &SolverSettings, rotation: bool) -> Result<Domain> {
+/// `[domain]`: unbounded, or a floor.
+fn domain(c: &Checker, raw: &RawScene) -> Result<Domain> {
     let Some(floor) = raw.domain.as_ref().and_then(|d| d.floor.as_ref()) else {
         return Ok(Domain::Unbounded);
     };
-    let z = c.finite(floor, "domain.floor")?;
-    if solver.far_field == FarField::Tree && rotation {
-        let span = raw
-            .solver
-            .as_ref()
-            .and_then(|s| s.far_field.as_ref())
-            .map_or(floor.span(), |f| f.span());
-        return Err(c.err(
-            span,
-            "solver.far_field",
-            "far_field = \"tree\" carries the floor's image terms for translation alone: use \
-             \"exact\" or \"auto\" with [domain] floor and [physics] rotation = true",
-        ));
-    }
-    Ok(Domain::Floor { z })
+    Ok(Domain::Floor {
+        z: c.finite(floor, "domain.floor")?,
+    })
 }
 
 /// With a floor, every sphere must lie above it: its lowest point at or

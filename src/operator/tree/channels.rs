@@ -51,16 +51,26 @@
 //! `−f`, `(2a_j²/3) ∇(g_z ∂_z(1/R))` and `2x_z ∇χ' − 2ẑχ'`, `χ' = (a_j²/3)
 //! g_k ∂_k ∂_z(1/R)`, and both operators together `(2a_i²/3) ∇∂_z χ'`. So
 //! the images are sources of the free channels with force `−f`, with in `ψ`
-//! the further charge `2h_j g_z` and dipole `(2a_j²/3) g_z ẑ`, and a fifth
-//! potential (channel 4, translation only)
+//! the further charge `2h_j g_z` and dipole `(2a_j²/3) g_z ẑ`, and one more
+//! potential `χ` of dipoles and quadrupoles, `2x_z ∇χ − 2ẑχ` in the velocity
+//! with the target's height `x_z = h_i` a factor at evaluation.
+//!
+//! A torque `T` (`½ T × ∇ᵧ` on Blake's tensor, `tr = rt(j, i)ᵀ`) has the
+//! image `8πμ u = M ∇ × τ̄ + 2x_z ∇ν`, `τ̄ = M T/R`, `M = diag(1, 1, −1)`,
+//! `ν = (∇ × τ̄)_z` (the point-force image's terms in `h_j` cancel in the
+//! derivative as above), and `M ∇ × τ̄ = ∇ × τ̄ − 2ẑν`: so `τ̄` rides in the
+//! free channels `τ` and `ν` in `χ`, whose `−2ẑχ` then supplies the `−2ẑν`.
+//! The angular velocities are half the curls, `∇ × (x_z ∇χ − ẑχ) = 2ẑ × ∇χ`
+//! and `∇ × (M ∇ × τ̄) = ∇(∇·τ̄) + 2ẑ × ∇ν`. In all, with `g = M f`,
 //!
 //! ```text
-//! χ = Σ_j [h_j g_j·∇(1/R) + (a_j²/3) g_jk ∂_k ∂_z(1/R)]   (dipoles, quadrupoles)
-//! U_a += (3/2) [h_i ∂_a χ − δ_az χ + (a_i²/3) ∂_a ∂_z χ]
+//! images:  φ: −f,  ψ: charge −δ̄·f + 2h_j g_z, dipole a_j² f/3 + (2a_j²/3) g_z ẑ,
+//!          τ: M T,  χ: dipole h_j g + (T_y, −T_x, 0), quadrupole (a_j²/3) g_k ∂_k ∂_z
+//! U_a += (3/2) [h_i ∂_a χ − δ_az χ + (a_i²/3) ∂_a ∂_z χ],   Ω += (3/2) ẑ × ∇χ
 //! ```
 //!
-//! at a target of height `h_i` (a target factor). `tests` check every term
-//! against the blocks of [`crate::kernel::wall`].
+//! beside the free forms of `φ, ψ, τ` (`χ` is channel 4 without rotation, 7
+//! with it). `tests` check every block against [`crate::kernel::wall`].
 
 use super::cartesian::{Evaluation, Lanes, PAIRS, PointSource, SourceLanes};
 use crate::simd::{Vector, WIDTH};
@@ -80,11 +90,12 @@ pub(super) const fn channels(rotation: bool) -> usize {
 
 const _: () = assert!(WIDTH >= TAU + 3, "one potential per lane");
 
-/// The lane of the floor's `χ`.
-const CHI: usize = 4;
+/// The potentials of the floor's images: the free ones and `χ`, the last.
+pub(super) const fn image_channels(rotation: bool) -> usize {
+    channels(rotation) + 1
+}
 
-/// The potentials of the floor's images (translation only).
-pub(super) const IMAGE_CHANNELS: usize = CHI + 1;
+const _: () = assert!(WIDTH >= image_channels(true), "one potential per lane");
 
 /// Where the sources' moments go in free space ([`Plan::p2m`]): dipoles
 /// in `ψ`.
@@ -97,10 +108,12 @@ pub(super) const FREE_LANES: SourceLanes = SourceLanes {
 
 /// Where the images' moments go: dipoles in `ψ`, dipoles and quadrupoles
 /// in `χ`.
-pub(super) const IMAGE_LANES: SourceLanes = SourceLanes {
-    dipole: PSI,
-    second: Some(CHI),
-};
+pub(super) const fn image_lanes(rotation: bool) -> SourceLanes {
+    SourceLanes {
+        dipole: PSI,
+        second: Some(channels(rotation)),
+    }
+}
 
 /// One source at `delta` from its cell's centre: its charges in every
 /// lane and its dipole `−a² F/3` (ψ's).
@@ -120,18 +133,30 @@ pub(super) fn source(delta: [f64; 3], a: f64, f: [f64; 3], t: Option<[f64; 3]>) 
     }
 }
 
-/// The floor's image of a source of force `f`, radius `a` and height `h`
-/// above the floor, at `delta` from its (mirrored) cell's centre: the free
-/// source of `−f` with `ψ`'s further charge `2h g_z` and dipole
-/// `(2a²/3) g_z ẑ`, and `χ`'s dipole `h g` and quadrupole `(a²/3) g`, with
-/// `g = (f_x, f_y, −f_z)` (module doc).
+/// The floor's image of a source of force `f` (and torque `t`, with
+/// rotation), radius `a` and height `h` above the floor, at `delta` from
+/// its (mirrored) cell's centre: the free source of `−f` and `M t` with
+/// `ψ`'s further charge `2h g_z` and dipole `(2a²/3) g_z ẑ`, and `χ`'s
+/// dipole `h g + (t_y, −t_x, 0)` and quadrupole `(a²/3) g`, with
+/// `g = M f`, `M = diag(1, 1, −1)` (module doc).
 #[inline(always)]
-pub(super) fn image_source(delta: [f64; 3], a: f64, h: f64, f: [f64; 3]) -> PointSource {
-    let mut s = source(delta, a, f.map(|fb| -fb), None);
-    let g = [f[0], f[1], -f[2]];
+pub(super) fn image_source(
+    delta: [f64; 3],
+    a: f64,
+    h: f64,
+    f: [f64; 3],
+    t: Option<[f64; 3]>,
+) -> PointSource {
+    let mirrored = |v: [f64; 3]| [v[0], v[1], -v[2]];
+    let mut s = source(delta, a, f.map(|fb| -fb), t.map(mirrored));
+    let g = mirrored(f);
     s.charges[PSI] += 2.0 * h * g[2];
     s.dipole[2] += 2.0 * a * a * g[2] / 3.0;
     s.second_dipole = g.map(|gb| h * gb);
+    if let Some(t) = t {
+        s.second_dipole[0] += t[1];
+        s.second_dipole[1] -= t[0];
+    }
     s.z_quadrupole = g.map(|gb| a * a * gb / 3.0);
     s
 }
@@ -169,7 +194,7 @@ pub(super) fn shift_psi_lanes<V: Vector, const C: usize>(coeffs: &mut [[V; C]], 
 /// The velocities and angular velocities at [`WIDTH`] points `z` from the
 /// centre of a local expansion evaluated there as `e` (one point per lane),
 /// of targets of radii `a`; the angular velocities (zero) and the rotlets
-/// only with rotation, `C = channels(true)`.
+/// only with rotation, `C ≥ channels(true)`.
 ///
 /// [`WIDTH`]: crate::simd::WIDTH
 #[inline(always)]
@@ -194,7 +219,7 @@ pub(super) fn velocities<V: Vector, const C: usize>(
         }
         u[i] = V::splat(0.75) * (e.value[PHI + i] - stretch + g[i][PSI]) - size * div_grad_phi;
     }
-    if C == channels(true) {
+    if C >= channels(true) {
         for i in 0..3 {
             let (j, k) = ((i + 1) % 3, (i + 2) % 3);
             let curl_tau = g[j][TAU + k] - g[k][TAU + j];
@@ -210,29 +235,36 @@ pub(super) fn velocities<V: Vector, const C: usize>(
     (u, w)
 }
 
-/// The velocities at [`WIDTH`] targets `z` from the centre of a local
-/// expansion of the floor's images evaluated there as `e`, of radii `a` and
-/// heights `h` above the floor: the free form of the channels `φ, ψ` and
-/// `(3/2) [h ∇χ − ẑχ + (a²/3) ∇∂_z χ]` (module doc).
+/// The velocities and angular velocities (zero without rotation) at
+/// [`WIDTH`] targets `z` from the centre of a local expansion of the
+/// floor's images evaluated there as `e`, `C = image_channels(rotation)`,
+/// of radii `a` and heights `h` above the floor: the free forms of the
+/// channels `φ, ψ, τ`, `(3/2) [h ∇χ − ẑχ + (a²/3) ∇∂_z χ]` and, with
+/// rotation, `(3/2) ẑ × ∇χ` (module doc).
 ///
 /// [`WIDTH`]: crate::simd::WIDTH
 #[inline(always)]
-pub(super) fn image_velocities<V: Vector>(
-    e: &Evaluation<V, IMAGE_CHANNELS>,
+pub(super) fn image_velocities<V: Vector, const C: usize>(
+    e: &Evaluation<V, C>,
     z: [V; 3],
     a: V,
     h: V,
-) -> [V; 3] {
-    let (mut u, _) = velocities(e, z, a);
+) -> ([V; 3], [V; 3]) {
+    let chi = C - 1;
+    let (mut u, mut w) = velocities(e, z, a);
     let size = a * a * V::splat(1.0 / 3.0);
     for (i, ui) in u.iter_mut().enumerate() {
-        let mut chi = h.mul_add(e.gradient[i][CHI], size * e.second[PACKED[i][2]][CHI]);
+        let mut term = h.mul_add(e.gradient[i][chi], size * e.second[PACKED[i][2]][chi]);
         if i == 2 {
-            chi = chi - e.value[CHI];
+            term = term - e.value[chi];
         }
-        *ui = V::splat(1.5).mul_add(chi, *ui);
+        *ui = V::splat(1.5).mul_add(term, *ui);
     }
-    u
+    if C == image_channels(true) {
+        w[0] = V::splat(-1.5).mul_add(e.gradient[1][chi], w[0]);
+        w[1] = V::splat(1.5).mul_add(e.gradient[0][chi], w[1]);
+    }
+    (u, w)
 }
 
 #[cfg(test)]
@@ -248,18 +280,26 @@ mod tests {
     use crate::kernel::wall::{WallPair, wall_blocks};
     use crate::simd::{Portable, Real};
 
-    /// The image velocity at `x` (radius `ai`) of a force `f` at `y`
-    /// (radius `aj`), floor at height 0, through the potentials.
-    fn through_potentials(x: [f64; 3], ai: f64, y: [f64; 3], aj: f64, f: [f64; 3]) -> [f64; 3] {
+    /// The image velocity and angular velocity at `x` (radius `ai`) of a
+    /// force `f` (and torque `t`) at `y` (radius `aj`), floor at height 0,
+    /// through the potentials.
+    fn through_potentials<const C: usize>(
+        x: [f64; 3],
+        ai: f64,
+        y: [f64; 3],
+        aj: f64,
+        f: [f64; 3],
+        t: Option<[f64; 3]>,
+    ) -> [f64; 6] {
         let plan = Plan::new(4);
         let image = [y[0], y[1], -y[2]];
         let mut full = vec![[0.0; WIDTH]; plan.len()];
         let mut scratch = vec![0.0; 4 * plan.len()];
-        let s = image_source([0.0; 3], aj, y[2], f);
-        plan.p2m::<Portable>(&[s], IMAGE_LANES, &mut scratch, &mut full);
+        let s = image_source([0.0; 3], aj, y[2], f, t);
+        plan.p2m::<Portable>(&[s], image_lanes(t.is_some()), &mut scratch, &mut full);
         let mut reduced = vec![[0.0; WIDTH]; plan.reduced_len()];
         plan.reduce(&mut full, &mut reduced);
-        let mut batch = Conversions::<Portable, IMAGE_CHANNELS>::new(&plan);
+        let mut batch = Conversions::<Portable, C>::new(&plan);
         plan.load_batch(&[&reduced], &mut batch);
         let r = [0, 1, 2].map(|k| Portable::splat(x[k] - image[k]));
         // ψ about the target's centre, as the tree converts it.
@@ -270,12 +310,21 @@ mod tests {
         plan.complete(&mut local);
         let mut scratch = vec![Portable::splat(0.0); plan.len()];
         let zero = [Portable::splat(0.0); 3];
-        let e = plan.l2p::<Portable, IMAGE_CHANNELS>(zero, &local, &mut scratch);
-        let u = image_velocities(&e, zero, Portable::splat(ai), Portable::splat(x[2]));
-        u.map(|c| c.store()[0])
+        let e = plan.l2p::<Portable, C>(zero, &local, &mut scratch);
+        let (u, w) = image_velocities(&e, zero, Portable::splat(ai), Portable::splat(x[2]));
+        let first = |v: [Portable; 3]| v.map(|c| c.store()[0]);
+        let (u, w) = (first(u), first(w));
+        [u[0], u[1], u[2], w[0], w[1], w[2]]
     }
 
-    fn through_blocks(x: [f64; 3], ai: f64, y: [f64; 3], aj: f64, f: [f64; 3]) -> [f64; 3] {
+    fn through_blocks(
+        x: [f64; 3],
+        ai: f64,
+        y: [f64; 3],
+        aj: f64,
+        f: [f64; 3],
+        t: Option<[f64; 3]>,
+    ) -> [f64; 6] {
         let g = WallPair {
             rx: x[0] - y[0],
             ry: x[1] - y[1],
@@ -284,15 +333,19 @@ mod tests {
             ai2: ai * ai,
             aj2: aj * aj,
         };
-        let mut u = [0.0; 3];
-        wall_blocks::<f64, false>(&g)
-            .tt
-            .add_to(g.rx, g.ry, f, &mut u);
-        u
+        let (mut u, mut w) = ([0.0; 3], [0.0; 3]);
+        let b = wall_blocks::<f64, true>(&g);
+        b.tt.add_to(g.rx, g.ry, f, &mut u);
+        if let Some(t) = t {
+            b.tr.add_to(g.rx, g.ry, t, &mut u);
+            b.rt.add_to(g.rx, g.ry, f, &mut w);
+            b.rr.add_to(g.rx, g.ry, t, &mut w);
+        }
+        [u[0], u[1], u[2], w[0], w[1], w[2]]
     }
 
     #[test]
-    fn the_images_give_the_floors_translation_block() {
+    fn the_images_give_the_floors_blocks() {
         let cases = [
             // Far apart, unequal radii.
             (
@@ -315,19 +368,28 @@ mod tests {
                 [-0.4, 0.9, 0.2],
             ),
         ];
+        let torques = [
+            None,
+            Some([0.4, -0.7, 0.9]),
+            Some([0.0, 0.0, 1.0]),
+            Some([1.0, 0.0, 0.0]),
+        ];
         for (x, ai, y, aj, f) in cases {
-            let (u, exact) = (
-                through_potentials(x, ai, y, aj, f),
-                through_blocks(x, ai, y, aj, f),
-            );
-            let size = exact.iter().map(|c| c * c).sum::<f64>().sqrt();
-            for k in 0..3 {
-                assert!(
-                    (u[k] - exact[k]).abs() < 1e-12 * size,
-                    "x {x:?} y {y:?} component {k}: {} vs {}",
-                    u[k],
-                    exact[k]
-                );
+            for t in torques {
+                let u = match t {
+                    None => through_potentials::<{ image_channels(false) }>(x, ai, y, aj, f, t),
+                    Some(_) => through_potentials::<{ image_channels(true) }>(x, ai, y, aj, f, t),
+                };
+                let exact = through_blocks(x, ai, y, aj, f, t);
+                let size = exact.iter().map(|c| c * c).sum::<f64>().sqrt();
+                for k in 0..6 {
+                    assert!(
+                        (u[k] - exact[k]).abs() < 1e-12 * size,
+                        "x {x:?} y {y:?} t {t:?} component {k}: {} vs {}",
+                        u[k],
+                        exact[k]
+                    );
+                }
             }
         }
     }

@@ -8,7 +8,7 @@
 //! their own cells, lists and potentials: a [`Layer`].
 
 use super::cartesian::{Conversions, Lanes, P2M_CHUNK, Plan, PointSource, SourceLanes};
-use super::channels::{self, IMAGE_CHANNELS, shift_psi};
+use super::channels::{self, image_channels, shift_psi};
 use super::floor::Floor;
 use super::octree::{Lists, Node, add_scaled, sub};
 use super::{Prepared, Sums, TreeMobility};
@@ -155,7 +155,8 @@ impl TreeMobility {
     fn prepare(&self, input: &[f64]) -> Prepared {
         let n = self.structure.order.len();
         let rotation = self.blocks.rotation();
-        // Spheres that overlap the floor have their columns damped.
+        // Spheres that overlap the floor have their columns (forces and
+        // torques) damped.
         let damping = self.floor.as_ref().and_then(|f| f.damping.as_deref());
         let f: Vec<[f64; 3]> = self
             .structure
@@ -171,9 +172,10 @@ impl TreeMobility {
             self.structure
                 .order
                 .iter()
-                .map(|&k| {
-                    let o = 3 * n + 3 * k;
-                    [input[o], input[o + 1], input[o + 2]]
+                .enumerate()
+                .map(|(i, &k)| {
+                    let (o, d) = (3 * n + 3 * k, damping.map_or(1.0, |d| d[i]));
+                    [input[o], input[o + 1], input[o + 2]].map(|c| d * c)
                 })
                 .collect()
         } else {
@@ -221,7 +223,7 @@ impl TreeMobility {
             sources: &floor.images,
             lists: &lists.lists,
             has_local: &lists.has_local,
-            channels: IMAGE_CHANNELS,
+            channels: image_channels(self.blocks.rotation()),
         })
     }
 
@@ -243,12 +245,14 @@ impl TreeMobility {
             .as_ref()
             .zip(self.image_layer())
             .map(|(floor, layer)| {
-                self.layer_multipoles(layer, channels::IMAGE_LANES, |k| {
+                self.layer_multipoles(layer, channels::image_lanes(rotation), |k| {
                     let node = &floor.images[k];
                     (node.start..node.end)
                         .map(|j| {
                             let delta = floor.image_offset(&self.x, j, k);
-                            channels::image_source(delta, self.a[j], floor.heights[j], load.f[j])
+                            let (a, h) = (self.a[j], floor.heights[j]);
+                            let t = rotation.then(|| load.t[j]);
+                            channels::image_source(delta, a, h, load.f[j], t)
                         })
                         .collect()
                 })
@@ -498,7 +502,7 @@ struct Layer<'a> {
     /// Whether a target cell's local expansion is not zero.
     has_local: &'a [bool],
     /// The potentials expanded ([`channels::channels`] or
-    /// [`IMAGE_CHANNELS`]).
+    /// [`image_channels`]).
     channels: usize,
 }
 
@@ -587,10 +591,13 @@ fn local_with<V: Vector>(
     }
     const FREE: usize = channels::channels(false);
     const ROTATION: usize = channels::channels(true);
+    const IMAGES: usize = image_channels(false);
+    const IMAGES_ROTATION: usize = image_channels(true);
     match layer.channels {
         FREE => convert_far::<V, FREE>(plan, layer, k, multipoles, out),
-        IMAGE_CHANNELS => convert_far::<V, IMAGE_CHANNELS>(plan, layer, k, multipoles, out),
-        _ => convert_far::<V, ROTATION>(plan, layer, k, multipoles, out),
+        ROTATION => convert_far::<V, ROTATION>(plan, layer, k, multipoles, out),
+        IMAGES => convert_far::<V, IMAGES>(plan, layer, k, multipoles, out),
+        _ => convert_far::<V, IMAGES_ROTATION>(plan, layer, k, multipoles, out),
     }
     plan.complete(out);
 }
@@ -714,7 +721,13 @@ fn leaf_sums_blocks<V: Vector, const ROTATION: bool>(
     if let Some((floor, lists)) = floor {
         if let (true, Some(images)) = (lists.has_local[k], &locals.images) {
             let local = &images[k * plan.len()..(k + 1) * plan.len()];
-            add_image_expansion::<V>(tree, floor, k, local, &mut out);
+            if ROTATION {
+                add_image_expansion::<V, { image_channels(true) }>(tree, floor, k, local, &mut out);
+            } else {
+                add_image_expansion::<V, { image_channels(false) }>(
+                    tree, floor, k, local, &mut out,
+                );
+            }
         }
         if let Some(d) = &floor.damping {
             for (sums, &di) in out.iter_mut().zip(&d[node.start..node.end]) {
@@ -783,9 +796,9 @@ fn add_local_expansion<V: Vector, const C: usize>(
 
 /// Adds the velocities from the local expansion of the floor's images
 /// `local` of leaf cell `k` (L2P, at the wall positions) to `out`, the sums
-/// of its targets, [`WIDTH`] targets at a time.
+/// of its targets, [`WIDTH`] targets at a time, `C` potentials.
 #[inline(always)]
-fn add_image_expansion<V: Vector>(
+fn add_image_expansion<V: Vector, const C: usize>(
     tree: &TreeMobility,
     floor: &Floor,
     k: usize,
@@ -800,14 +813,16 @@ fn add_image_expansion<V: Vector>(
         let (z, a) = target_lanes::<V>(tree, first..last, node.centre, at);
         let mut h = [1.0; WIDTH];
         h[..last - first].copy_from_slice(&floor.heights[first..last]);
-        let e = tree.plan.l2p::<V, IMAGE_CHANNELS>(z, local, &mut scratch);
-        let u = channels::image_velocities(&e, z, a, V::load(&h)).map(V::store);
+        let e = tree.plan.l2p::<V, C>(z, local, &mut scratch);
+        let (u, w) = channels::image_velocities(&e, z, a, V::load(&h));
+        let (u, w) = (u.map(V::store), w.map(V::store));
         for (lane, sums) in out[first - node.start..last - node.start]
             .iter_mut()
             .enumerate()
         {
-            for (s, uc) in sums.0.iter_mut().zip(&u) {
-                *s += uc[lane];
+            for c in 0..3 {
+                sums.0[c] += u[c][lane];
+                sums.1[c] += w[c][lane];
             }
         }
     }

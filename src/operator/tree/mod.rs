@@ -143,15 +143,9 @@ struct Prepared {
 }
 
 impl TreeMobility {
-    /// Builds the tree and the interaction lists for `particles`. Above a
-    /// floor the tree carries the images for translation alone: asking it
-    /// for rotation there is refused before this is reached
-    /// ([`crate::error::Error::TreeWithFloor`]).
+    /// Builds the tree and the interaction lists for `particles` (above a
+    /// floor, with its images: [`floor`]).
     pub fn new(particles: &Particles, blocks: Blocks, params: TreeParams) -> Self {
-        assert!(
-            particles.domain.floor().is_none() || !blocks.rotation(),
-            "the tree's images of a floor are for translation only"
-        );
         let params = TreeParams {
             order: params.order.min(MAX_ORDER),
             ..params
