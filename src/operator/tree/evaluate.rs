@@ -40,7 +40,7 @@ impl LinearOperator for TreeMobility {
         let locals = self.locals(&multipoles, None);
         let sums: Vec<Vec<Sums>> = (0..self.structure.leaves.len())
             .into_par_iter()
-            .map(|l| leaf_sums(self, l, &load, &locals))
+            .map(|l| leaf_sums(self, l, &self.leaf_targets(l), &load, &locals))
             .collect();
         for (l, leaf_sums) in sums.iter().enumerate() {
             self.scatter(l, leaf_sums.iter().copied(), output);
@@ -88,7 +88,11 @@ impl TreeMobility {
         let values =
             |units: Range<usize>| 6 * by_position[units].iter().map(|&l| size(l)).sum::<usize>();
         let compute = |units: Range<usize>| {
-            flatten(&self.sums_of_leaves(&by_position[units], load, multipoles))
+            let wanted: Vec<(usize, Vec<usize>)> = by_position[units]
+                .iter()
+                .map(|&l| (l, self.leaf_targets(l)))
+                .collect();
+            flatten(&self.sums_of_leaves(&wanted, load, multipoles))
         };
         let unpack = |units: Range<usize>, values: &[f64]| {
             let mut at = 0;
@@ -140,7 +144,7 @@ impl TreeMobility {
         let after_locals = start.elapsed().as_secs_f64();
         let sums: Vec<Vec<Sums>> = (0..self.structure.leaves.len())
             .into_par_iter()
-            .map(|l| leaf_sums(self, l, &load, &locals))
+            .map(|l| leaf_sums(self, l, &self.leaf_targets(l), &load, &locals))
             .collect();
         drop(sums);
         StageSeconds {
@@ -294,16 +298,23 @@ impl TreeMobility {
         node.end - node.start
     }
 
-    /// The sums of the targets of `leaves`, from the local expansions of
-    /// their cells and those cells' ancestors alone.
+    /// The sorted spheres of leaf `l`, in order.
+    fn leaf_targets(&self, l: usize) -> Vec<usize> {
+        let node = &self.nodes[self.structure.leaves[l]];
+        (node.start..node.end).collect()
+    }
+
+    /// The sums of the targets of `wanted` (leaves, each with some of its
+    /// sorted spheres), from the local expansions of their cells and those
+    /// cells' ancestors alone.
     fn sums_of_leaves(
         &self,
-        leaves: &[usize],
+        wanted: &[(usize, Vec<usize>)],
         load: &Prepared,
         multipoles: &Expansions,
     ) -> Vec<Vec<Sums>> {
         let mut needed = vec![false; self.nodes.len()];
-        for &l in leaves {
+        for &(l, _) in wanted {
             let mut k = self.structure.leaves[l];
             while !needed[k] {
                 needed[k] = true;
@@ -311,9 +322,9 @@ impl TreeMobility {
             }
         }
         let locals = self.locals(multipoles, Some(&needed));
-        leaves
+        wanted
             .par_iter()
-            .map(|&l| leaf_sums(self, l, load, &locals))
+            .map(|(l, targets)| leaf_sums(self, *l, targets, load, &locals))
             .collect()
     }
 
@@ -367,27 +378,38 @@ impl TreeMobility {
             leaf_of_sorted[self.nodes[node].start..self.nodes[node].end].fill(l);
         }
         let leaf_of = |i: usize| leaf_of_sorted[i];
-        let mut wanted: Vec<usize> = targets.iter().map(|&k| leaf_of(sorted[k])).collect();
-        wanted.sort_unstable();
-        wanted.dedup();
+        // The wanted leaves, each with its sampled spheres alone.
+        let mut by_leaf: Vec<(usize, usize)> = targets
+            .iter()
+            .map(|&k| (leaf_of(sorted[k]), sorted[k]))
+            .collect();
+        by_leaf.sort_unstable();
+        by_leaf.dedup();
+        let mut wanted: Vec<(usize, Vec<usize>)> = Vec::new();
+        for &(l, i) in &by_leaf {
+            match wanted.last_mut() {
+                Some((last, spheres)) if *last == l => spheres.push(i),
+                _ => wanted.push((l, vec![i])),
+            }
+        }
         let multipoles = self.multipoles(&load);
-        let size = |l: usize| self.leaf_len(l);
         let sums: Vec<Vec<Sums>> = match ranks::sharing() {
             None => self.sums_of_leaves(&wanted, &load, &multipoles),
             // Under `mpirun`, each rank sums a run of the wanted leaves.
             Some(team) => {
+                let size = |w: &(usize, Vec<usize>)| w.1.len();
                 let all = ranks::gather_evenly(
                     team,
                     wanted.len(),
-                    |run| 6 * wanted[run].iter().map(|&l| size(l)).sum::<usize>(),
+                    |run| 6 * wanted[run].iter().map(size).sum::<usize>(),
                     |run| flatten(&self.sums_of_leaves(&wanted[run], &load, &multipoles)),
                 );
                 let mut at = 0;
                 wanted
                     .iter()
-                    .map(|&l| {
-                        let leaf = unflatten(&all[at..at + 6 * size(l)]).collect();
-                        at += 6 * size(l);
+                    .map(|w| {
+                        let leaf = unflatten(&all[at..at + 6 * size(w)]).collect();
+                        at += 6 * size(w);
                         leaf
                     })
                     .collect()
@@ -397,10 +419,11 @@ impl TreeMobility {
             .iter()
             .map(|&k| {
                 let (i, l) = (sorted[k], leaf_of(sorted[k]));
-                let leaf = wanted
-                    .binary_search(&l)
+                let w = wanted
+                    .binary_search_by_key(&l, |w| w.0)
                     .expect("every target's leaf was summed");
-                let (u, w) = sums[leaf][i - self.nodes[self.structure.leaves[l]].start];
+                let at = wanted[w].1.binary_search(&i).expect("and the target in it");
+                let (u, w) = sums[w][at];
                 [u[0], u[1], u[2], w[0], w[1], w[2]]
             })
             .collect()
@@ -642,24 +665,26 @@ fn convert_far<V: Vector, const C: usize>(
 
 dispatched! {
     /// Velocities (and angular velocities) of the targets of leaf `l`.
-    fn leaf_sums => leaf_sums_with(tree: &TreeMobility, l: usize, load: &Prepared, locals: &Expansions) -> Vec<Sums>
+    fn leaf_sums => leaf_sums_with(tree: &TreeMobility, l: usize, targets: &[usize], load: &Prepared, locals: &Expansions) -> Vec<Sums>
 }
 
 #[inline(always)]
 fn leaf_sums_with<V: Vector>(
     tree: &TreeMobility,
     l: usize,
+    targets: &[usize],
     load: &Prepared,
     locals: &Expansions,
 ) -> Vec<Sums> {
     if tree.blocks.rotation() {
-        leaf_sums_blocks::<V, true>(tree, l, load, locals)
+        leaf_sums_blocks::<V, true>(tree, l, targets, load, locals)
     } else {
-        leaf_sums_blocks::<V, false>(tree, l, load, locals)
+        leaf_sums_blocks::<V, false>(tree, l, targets, load, locals)
     }
 }
 
-/// The targets of leaf `l`: the near leaves by the direct sum's vector loop
+/// The sorted spheres `targets` of leaf `l` (in their order): the near
+/// leaves by the direct sum's vector loop
 /// (far form, overlapping pairs masked), the overlapping pairs by their
 /// exact forms, the self terms, and the leaf's local expansion; above a
 /// floor, the near leaves' images by the floor's vector loop and the local
@@ -669,19 +694,19 @@ fn leaf_sums_with<V: Vector>(
 fn leaf_sums_blocks<V: Vector, const ROTATION: bool>(
     tree: &TreeMobility,
     l: usize,
+    targets: &[usize],
     load: &Prepared,
     locals: &Expansions,
 ) -> Vec<Sums> {
     let s = &tree.structure;
     let plan = &tree.plan;
     let k = s.leaves[l];
-    let node = &tree.nodes[k];
     let (ns, ne) = s.lists.near_ranges[k];
     let floor = tree.floor.as_deref().zip(s.floor_lists.as_ref());
     // Plain loops, no closures: everything here must inline into the
     // vector-feature caller to be compiled with its instructions.
-    let mut out = Vec::with_capacity(node.end - node.start);
-    for i in node.start..node.end {
+    let mut out = Vec::with_capacity(targets.len());
+    for &i in targets {
         let target = Target::at(tree.x[i], tree.a[i]);
         let mut acc = Accumulator::zero();
         for &src in &s.lists.near[ns as usize..ne as usize] {
@@ -713,24 +738,31 @@ fn leaf_sums_blocks<V: Vector, const ROTATION: bool>(
     if s.has_local[k] {
         let local = &locals.free[k * plan.len()..(k + 1) * plan.len()];
         if ROTATION {
-            add_local_expansion::<V, { channels::channels(true) }>(tree, k, local, &mut out);
+            add_local_expansion::<V, { channels::channels(true) }>(
+                tree, k, targets, local, &mut out,
+            );
         } else {
-            add_local_expansion::<V, { channels::channels(false) }>(tree, k, local, &mut out);
+            add_local_expansion::<V, { channels::channels(false) }>(
+                tree, k, targets, local, &mut out,
+            );
         }
     }
     if let Some((floor, lists)) = floor {
         if let (true, Some(images)) = (lists.has_local[k], &locals.images) {
             let local = &images[k * plan.len()..(k + 1) * plan.len()];
             if ROTATION {
-                add_image_expansion::<V, { image_channels(true) }>(tree, floor, k, local, &mut out);
+                add_image_expansion::<V, { image_channels(true) }>(
+                    tree, floor, k, targets, local, &mut out,
+                );
             } else {
                 add_image_expansion::<V, { image_channels(false) }>(
-                    tree, floor, k, local, &mut out,
+                    tree, floor, k, targets, local, &mut out,
                 );
             }
         }
         if let Some(d) = &floor.damping {
-            for (sums, &di) in out.iter_mut().zip(&d[node.start..node.end]) {
+            for (sums, &i) in out.iter_mut().zip(targets) {
+                let di = d[i];
                 sums.0 = sums.0.map(|c| di * c);
                 sums.1 = sums.1.map(|c| di * c);
             }
@@ -739,19 +771,19 @@ fn leaf_sums_blocks<V: Vector, const ROTATION: bool>(
     out
 }
 
-/// The `WIDTH` targets of leaf cell `k` from `first` (fewer at the leaf's
-/// end), as offsets `z` from `centre` of the points `at(i)` and radii, in
-/// lanes; lanes past the leaf's end are at the centre with radius 0.
+/// At most [`WIDTH`] sorted spheres `chunk` as offsets `z` from `centre`
+/// of the points `at(i)`, and their radii, in lanes; lanes past the chunk's
+/// end are at the centre with radius 0.
 #[inline(always)]
 fn target_lanes<V: Vector>(
     tree: &TreeMobility,
-    range: Range<usize>,
+    chunk: &[usize],
     centre: [f64; 3],
     at: impl Fn(usize) -> [f64; 3],
 ) -> ([V; 3], V) {
     let mut z = [[0.0; WIDTH]; 3];
     let mut a = [0.0; WIDTH];
-    for (lane, i) in range.enumerate() {
+    for (lane, &i) in chunk.iter().enumerate() {
         let p = at(i);
         for c in 0..3 {
             z[c][lane] = p[c] - centre[c];
@@ -765,27 +797,24 @@ fn target_lanes<V: Vector>(
 }
 
 /// Adds the velocities from the local expansion `local` of leaf cell `k`
-/// (L2P) to `out`, the sums of its targets: [`WIDTH`] targets at a time,
-/// one per vector lane, `C` potentials.
+/// (L2P) to `out`, the sums of its sorted spheres `targets`: [`WIDTH`]
+/// targets at a time, one per vector lane, `C` potentials.
 #[inline(always)]
 fn add_local_expansion<V: Vector, const C: usize>(
     tree: &TreeMobility,
     k: usize,
+    targets: &[usize],
     local: &[Lanes],
     out: &mut [Sums],
 ) {
     let node = &tree.nodes[k];
     let mut scratch = vec![V::splat(0.0); tree.plan.len()];
-    for first in (node.start..node.end).step_by(WIDTH) {
-        let last = (first + WIDTH).min(node.end);
-        let (z, a) = target_lanes::<V>(tree, first..last, node.centre, |i| tree.x[i]);
+    for (chunk, out) in targets.chunks(WIDTH).zip(out.chunks_mut(WIDTH)) {
+        let (z, a) = target_lanes::<V>(tree, chunk, node.centre, |i| tree.x[i]);
         let e = tree.plan.l2p::<V, C>(z, local, &mut scratch);
         let (u, w) = channels::velocities(&e, z, a);
         let (u, w) = (u.map(V::store), w.map(V::store));
-        for (lane, sums) in out[first - node.start..last - node.start]
-            .iter_mut()
-            .enumerate()
-        {
+        for (lane, sums) in out.iter_mut().enumerate() {
             for c in 0..3 {
                 sums.0[c] += u[c][lane];
                 sums.1[c] += w[c][lane];
@@ -796,30 +825,30 @@ fn add_local_expansion<V: Vector, const C: usize>(
 
 /// Adds the velocities from the local expansion of the floor's images
 /// `local` of leaf cell `k` (L2P, at the wall positions) to `out`, the sums
-/// of its targets, [`WIDTH`] targets at a time, `C` potentials.
+/// of its sorted spheres `targets`, [`WIDTH`] targets at a time, `C`
+/// potentials.
 #[inline(always)]
 fn add_image_expansion<V: Vector, const C: usize>(
     tree: &TreeMobility,
     floor: &Floor,
     k: usize,
+    targets: &[usize],
     local: &[Lanes],
     out: &mut [Sums],
 ) {
     let node = &floor.targets[k];
     let mut scratch = vec![V::splat(0.0); tree.plan.len()];
-    for first in (node.start..node.end).step_by(WIDTH) {
-        let last = (first + WIDTH).min(node.end);
+    for (chunk, out) in targets.chunks(WIDTH).zip(out.chunks_mut(WIDTH)) {
         let at = |i| floor.wall_position(&tree.x, i);
-        let (z, a) = target_lanes::<V>(tree, first..last, node.centre, at);
+        let (z, a) = target_lanes::<V>(tree, chunk, node.centre, at);
         let mut h = [1.0; WIDTH];
-        h[..last - first].copy_from_slice(&floor.heights[first..last]);
+        for (hl, &i) in h.iter_mut().zip(chunk) {
+            *hl = floor.heights[i];
+        }
         let e = tree.plan.l2p::<V, C>(z, local, &mut scratch);
         let (u, w) = channels::image_velocities(&e, z, a, V::load(&h));
         let (u, w) = (u.map(V::store), w.map(V::store));
-        for (lane, sums) in out[first - node.start..last - node.start]
-            .iter_mut()
-            .enumerate()
-        {
+        for (lane, sums) in out.iter_mut().enumerate() {
             for c in 0..3 {
                 sums.0[c] += u[c][lane];
                 sums.1[c] += w[c][lane];
