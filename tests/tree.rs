@@ -290,3 +290,37 @@ fn tree_at_chosen_targets_gives_the_products_numbers() {
         }
     }
 }
+
+/// The accuracy control's reference: the exact sums at chosen targets, for
+/// two or three loads at once (the pairs' geometry shared), are the direct
+/// sum's numbers for each load, and the same bits as one load at a time.
+#[test]
+fn exact_sums_at_chosen_targets_are_the_direct_sums() {
+    let p = cloud("[[cloud]]\ncount = 2000\ncloud_radius = 30.0\nseed = 6\n");
+    let n = p.len();
+    for blocks in [Blocks::Translation, Blocks::TranslationRotation] {
+        let tree = TreeMobility::new(&p, blocks, TreeParams::default());
+        let direct = DirectMobility::new(&p, blocks);
+        let inputs = [
+            loads(&p, blocks),
+            random_loads(&p, blocks),
+            loads(&p, blocks),
+        ];
+        let refs: Vec<&[f64]> = inputs.iter().map(Vec::as_slice).collect();
+        let targets = [0, 1, 777, 1999, 1000, 1];
+        let each = tree.exact_at_each(&refs, &targets);
+        for (v, sums) in inputs.iter().zip(&each) {
+            assert_eq!(sums, &tree.exact_at(v, &targets), "{blocks:?}");
+            let all = product(&direct, v);
+            for (&k, got) in targets.iter().zip(sums) {
+                let mut exact = all[3 * k..3 * k + 3].to_vec();
+                if blocks.rotation() {
+                    exact.extend_from_slice(&all[3 * n + 3 * k..3 * n + 3 * k + 3]);
+                }
+                // The same pairs summed in another order: rounding only.
+                let e = relative_error(&got[..exact.len()], &exact);
+                assert!(e < 1e-13, "{blocks:?} target {k}: {e}");
+            }
+        }
+    }
+}

@@ -187,24 +187,25 @@ impl<V: Real> Target<V> {
     }
 }
 
-/// [`accumulate`] of all `sources` for every target of `targets` into its
-/// entry of `acc`, the sources in runs of [`SOURCES_PER_RUN`] blocks, each
-/// run reused by every target while it sits in the L1 cache (a whole
-/// cloud's sources do not fit in cache from 10⁴ spheres on). Every lane
-/// still adds its sources in order, so the tiling changes no result.
+/// [`accumulate_each`] of all `sources` for every target of `targets` into
+/// its entry of each of the `L` accumulators `acc` (one per load), the
+/// sources in runs of [`SOURCES_PER_RUN`] blocks, each run reused by every
+/// target while it sits in the L1 cache (a whole cloud's sources do not fit
+/// in cache from 10⁴ spheres on). Every lane still adds its sources in
+/// order, so the tiling changes no result.
 #[inline(always)]
-pub(super) fn accumulate_in_runs<V: Vector, const ROTATION: bool>(
+pub(super) fn accumulate_in_runs<V: Vector, const ROTATION: bool, const L: usize>(
     sources: &[SourceBlock],
-    loads: &[LoadBlock],
+    loads: [&[LoadBlock]; L],
     targets: &[Target<V>],
-    acc: &mut [Accumulator<V>],
+    mut acc: [&mut [Accumulator<V>]; L],
 ) {
-    for (sources, loads) in sources
-        .chunks(SOURCES_PER_RUN)
-        .zip(loads.chunks(SOURCES_PER_RUN))
-    {
-        for (t, a) in targets.iter().zip(acc.iter_mut()) {
-            accumulate::<V, ROTATION>(sources, loads, t, a);
+    for (run, sources) in sources.chunks(SOURCES_PER_RUN).enumerate() {
+        let range = run * SOURCES_PER_RUN..run * SOURCES_PER_RUN + sources.len();
+        let loads = loads.map(|l| &l[range.clone()]);
+        for (k, t) in targets.iter().enumerate() {
+            let each = acc.each_mut().map(|a| &mut a[k]);
+            accumulate_each::<V, ROTATION, L>(sources, loads, t, each);
         }
     }
 }
@@ -218,8 +219,22 @@ pub(super) fn accumulate<V: Vector, const ROTATION: bool>(
     target: &Target<V>,
     acc: &mut Accumulator<V>,
 ) {
-    let Accumulator { u, w } = acc;
-    for (s, load) in sources.iter().zip(loads) {
+    accumulate_each::<V, ROTATION, 1>(sources, [loads], target, [acc]);
+}
+
+/// [`accumulate`] for `L` loads of the same sources at once, into one
+/// accumulator each: the geometry of every pair (offset, inverse distance,
+/// coefficients) is computed once for all of them.
+#[inline(always)]
+pub(super) fn accumulate_each<V: Vector, const ROTATION: bool, const L: usize>(
+    sources: &[SourceBlock],
+    loads: [&[LoadBlock]; L],
+    target: &Target<V>,
+    acc: [&mut Accumulator<V>; L],
+) {
+    assert!(loads.iter().all(|l| l.len() >= sources.len()));
+    let mut sums = acc.each_ref().map(|a| (a.u, a.w));
+    for (b, s) in sources.iter().enumerate() {
         let xi = target.x;
         let d = [
             xi[0] - V::load(&s.x),
@@ -230,22 +245,29 @@ pub(super) fn accumulate<V: Vector, const ROTATION: bool>(
         let contact = target.a + V::load(&s.radius);
         let inv_r = r2.inv_sqrt().keep_where_ge(r2, contact * contact);
         let c = far_for_offset(inv_r, target.a2 + V::load(&s.radius2));
-        let f = load.f.each_ref().map(V::load);
-        let rf = dot(d, f) * c.tt_offset;
-        for k in 0..3 {
-            u[k] = c.tt_iso.mul_add(f[k], rf.mul_add(d[k], u[k]));
-        }
-        if ROTATION {
-            let t = load.t.each_ref().map(V::load);
-            let (txr, fxr) = (cross(t, d), cross(f, d));
-            let rt = dot(d, t) * c.rr_offset;
+        for ((u, w), loads) in sums.iter_mut().zip(&loads) {
+            let load = &loads[b];
+            let f = load.f.each_ref().map(V::load);
+            let rf = dot(d, f) * c.tt_offset;
             for k in 0..3 {
-                u[k] = c.cross_offset.mul_add(txr[k], u[k]);
-                w[k] = w[k]
-                    + c.cross_offset
-                        .mul_add(fxr[k], c.rr_iso.mul_add(t[k], rt * d[k]));
+                u[k] = c.tt_iso.mul_add(f[k], rf.mul_add(d[k], u[k]));
+            }
+            if ROTATION {
+                let t = load.t.each_ref().map(V::load);
+                let (txr, fxr) = (cross(t, d), cross(f, d));
+                let rt = dot(d, t) * c.rr_offset;
+                for k in 0..3 {
+                    u[k] = c.cross_offset.mul_add(txr[k], u[k]);
+                    w[k] = w[k]
+                        + c.cross_offset
+                            .mul_add(fxr[k], c.rr_iso.mul_add(t[k], rt * d[k]));
+                }
             }
         }
+    }
+    for (a, (u, w)) in acc.into_iter().zip(sums) {
+        a.u = u;
+        a.w = w;
     }
 }
 
@@ -306,7 +328,7 @@ fn targets<V: Vector, const ROTATION: bool>(
         let i = first + k;
         *t = Target::at([p.x[i], p.y[i], p.z[i]], p.radius[i]);
     }
-    accumulate_in_runs::<V, ROTATION>(&op.sources, loads, &tgt[..count], &mut acc[..count]);
+    accumulate_in_runs::<V, ROTATION, 1>(&op.sources, [loads], &tgt[..count], [&mut acc[..count]]);
     if let Some(wall) = &op.wall {
         for (k, a) in acc.iter_mut().enumerate().take(count) {
             let target = WallTarget::of(p, first + k, wall.heights[first + k]);

@@ -353,7 +353,8 @@ impl AccuracyControl {
             .chain([random_load(blocks.dim(p.len()), CHECK_SEED)])
             .collect();
         let targets = tree.sample_targets(SAMPLE_LEAVES, SAMPLE_TARGETS);
-        let exact = loads.iter().map(|v| tree.exact_at(v, &targets)).collect();
+        let checked: Vec<&[f64]> = loads.iter().map(Vec::as_slice).collect();
+        let exact = tree.exact_at_each(&checked, &targets);
         let control = Self {
             blocks,
             loads,

@@ -455,30 +455,64 @@ impl TreeMobility {
     /// The reference of the accuracy control, at the cost of `N` pairs per
     /// target.
     pub fn exact_at(&self, input: &[f64], targets: &[usize]) -> Vec<[f64; 6]> {
-        let load = self.prepare(input);
+        self.exact_at_each(&[input], targets).swap_remove(0)
+    }
+
+    /// [`Self::exact_at`] for each of `inputs`, two at a time: the pairs'
+    /// geometry (offsets, inverse distances) is computed once for both.
+    pub fn exact_at_each(&self, inputs: &[&[f64]], targets: &[usize]) -> Vec<Vec<[f64; 6]>> {
+        let loads: Vec<Prepared> = inputs.iter().map(|v| self.prepare(v)).collect();
         let mut sorted = vec![0; self.structure.order.len()];
         for (i, &k) in self.structure.order.iter().enumerate() {
             sorted[k] = i;
         }
         let sorted: Vec<usize> = targets.iter().map(|&k| sorted[k]).collect();
-        let exact = |sorted: &[usize]| -> Vec<[f64; 6]> {
-            sorted
+        // Per load, the sums of the targets `sorted`.
+        let exact = |sorted: &[usize]| -> Vec<Vec<[f64; 6]>> {
+            let mut all: Vec<Vec<[f64; 6]>> = vec![Vec::new(); loads.len()];
+            let chunks: Vec<Vec<Vec<[f64; 6]>>> = sorted
                 .par_chunks(TARGETS_PER_TASK)
-                .flat_map_iter(|chunk| exact_sums(self, chunk, &load))
-                .collect()
+                .map(|chunk| {
+                    let refs: Vec<&Prepared> = loads.iter().collect();
+                    refs.chunks(2)
+                        .flat_map(|pair| match pair.len() {
+                            2 => exact_sums_two(self, chunk, pair),
+                            _ => exact_sums_one(self, chunk, pair),
+                        })
+                        .collect()
+                })
+                .collect();
+            for chunk in chunks {
+                for (load, sums) in all.iter_mut().zip(chunk) {
+                    load.extend(sums);
+                }
+            }
+            all
         };
         match ranks::sharing() {
             None => exact(&sorted),
             // Under `mpirun`, each rank sums a run of the targets.
-            Some(team) => ranks::gather_evenly(
-                team,
-                sorted.len(),
-                |run| 6 * run.len(),
-                |run| exact(&sorted[run]).concat(),
-            )
-            .chunks_exact(6)
-            .map(|v| [v[0], v[1], v[2], v[3], v[4], v[5]])
-            .collect(),
+            Some(team) => {
+                let per_target = 6 * loads.len();
+                let flat = ranks::gather_evenly(
+                    team,
+                    sorted.len(),
+                    |run| per_target * run.len(),
+                    |run| {
+                        let by_load = exact(&sorted[run]);
+                        (0..by_load.first().map_or(0, Vec::len))
+                            .flat_map(|t| by_load.iter().flat_map(move |l| l[t]))
+                            .collect()
+                    },
+                );
+                (0..loads.len())
+                    .map(|l| {
+                        flat.chunks_exact(per_target)
+                            .map(|v| std::array::from_fn(|c| v[6 * l + c]))
+                            .collect()
+                    })
+                    .collect()
+            }
         }
     }
 
@@ -858,58 +892,73 @@ fn add_image_expansion<V: Vector, const C: usize>(
 }
 
 dispatched! {
-    /// The exact sums of the sorted targets `targets` over every source.
-    fn exact_sums => exact_sums_with(tree: &TreeMobility, targets: &[usize], load: &Prepared) -> Vec<[f64; 6]>
+    /// The exact sums of the sorted targets `targets` over every source, for
+    /// one load.
+    fn exact_sums_one => exact_sums_with::<1>(tree: &TreeMobility, targets: &[usize], loads: &[&Prepared]) -> Vec<Vec<[f64; 6]>>
+}
+
+dispatched! {
+    /// [`exact_sums_one`] for two loads at once.
+    fn exact_sums_two => exact_sums_with::<2>(tree: &TreeMobility, targets: &[usize], loads: &[&Prepared]) -> Vec<Vec<[f64; 6]>>
 }
 
 #[inline(always)]
-fn exact_sums_with<V: Vector>(
+fn exact_sums_with<V: Vector, const L: usize>(
     tree: &TreeMobility,
     targets: &[usize],
-    load: &Prepared,
-) -> Vec<[f64; 6]> {
+    loads: &[&Prepared],
+) -> Vec<Vec<[f64; 6]>> {
+    let loads: [&Prepared; L] = std::array::from_fn(|l| loads[l]);
     if tree.blocks.rotation() {
-        exact_sums_blocks::<V, true>(tree, targets, load)
+        exact_sums_blocks::<V, true, L>(tree, targets, loads)
     } else {
-        exact_sums_blocks::<V, false>(tree, targets, load)
+        exact_sums_blocks::<V, false, L>(tree, targets, loads)
     }
 }
 
-/// [`exact_sums`]: every source by the direct sum's tiled vector loop,
-/// then the overlapping pairs and self terms; above a floor, every image by
-/// the floor's vector loop, and the rows of spheres that overlap the floor
-/// damped.
+/// [`exact_sums_one`]: every source by the direct sum's tiled vector loop
+/// (the pairs' geometry once for all `L` loads), then the overlapping pairs
+/// and self terms; above a floor, every image by the floor's vector loop,
+/// and the rows of spheres that overlap the floor damped. The sums of each
+/// load, target by target.
 #[inline(always)]
-fn exact_sums_blocks<V: Vector, const ROTATION: bool>(
+fn exact_sums_blocks<V: Vector, const ROTATION: bool, const L: usize>(
     tree: &TreeMobility,
     targets: &[usize],
-    load: &Prepared,
-) -> Vec<[f64; 6]> {
+    loads: [&Prepared; L],
+) -> Vec<Vec<[f64; 6]>> {
     // Plain loops, no closures: everything here must inline into the
     // vector-feature caller to be compiled with its instructions.
     let mut points = Vec::with_capacity(targets.len());
-    let mut acc = Vec::with_capacity(targets.len());
     for &i in targets {
         points.push(Target::at(tree.x[i], tree.a[i]));
-        acc.push(Accumulator::zero());
     }
-    accumulate_in_runs::<V, ROTATION>(&tree.source_blocks, &load.loads, &points, &mut acc);
-    if let Some(floor) = tree.floor.as_deref() {
-        for (&i, sums) in targets.iter().zip(&mut acc) {
-            let target = WallTarget::at([tree.x[i][0], tree.x[i][1]], floor.heights[i], tree.a[i]);
-            accumulate_wall::<V, ROTATION>(&floor.blocks, &load.loads, &target, sums);
+    let mut acc: [Vec<Accumulator<V>>; L] =
+        std::array::from_fn(|_| vec![Accumulator::zero(); targets.len()]);
+    let blocks = loads.map(|load| load.loads.as_slice());
+    let each = acc.each_mut().map(|a| a.as_mut_slice());
+    accumulate_in_runs::<V, ROTATION, L>(&tree.source_blocks, blocks, &points, each);
+    let mut out = Vec::with_capacity(L);
+    for (load, acc) in loads.iter().zip(&mut acc) {
+        if let Some(floor) = tree.floor.as_deref() {
+            for (&i, sums) in targets.iter().zip(acc.iter_mut()) {
+                let (x, a) = (tree.x[i], tree.a[i]);
+                let target = WallTarget::at([x[0], x[1]], floor.heights[i], a);
+                accumulate_wall::<V, ROTATION>(&floor.blocks, &load.loads, &target, sums);
+            }
         }
-    }
-    let mut out = Vec::with_capacity(targets.len());
-    for (&i, sums) in targets.iter().zip(&acc) {
-        let (mut u, mut w) = sums.sums();
-        tree.add_overlaps_and_self(i, load, &mut u, &mut w);
-        let d = tree
-            .floor
-            .as_ref()
-            .and_then(|f| f.damping.as_ref())
-            .map_or(1.0, |d| d[i]);
-        out.push([u[0], u[1], u[2], w[0], w[1], w[2]].map(|c| d * c));
+        let mut sums_of_load = Vec::with_capacity(targets.len());
+        for (&i, sums) in targets.iter().zip(acc.iter()) {
+            let (mut u, mut w) = sums.sums();
+            tree.add_overlaps_and_self(i, load, &mut u, &mut w);
+            let d = tree
+                .floor
+                .as_ref()
+                .and_then(|f| f.damping.as_ref())
+                .map_or(1.0, |d| d[i]);
+            sums_of_load.push([u[0], u[1], u[2], w[0], w[1], w[2]].map(|c| d * c));
+        }
+        out.push(sums_of_load);
     }
     out
 }
