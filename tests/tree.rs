@@ -279,6 +279,13 @@ fn tree_at_chosen_targets_gives_the_products_numbers() {
         tree.apply(&v, &mut all);
         let targets = [0, 1, 777, 1999, 1000, 1];
         let n = p.len();
+        // Several loads at once (in pairs, in one expansion, where the
+        // tree can): the same bits as one at a time.
+        let others = [random_loads(&p, blocks), v.clone()];
+        let each = tree.apply_at_each(&[&v, &others[0], &others[1]], &targets);
+        for (w, sums) in [&v, &others[0], &others[1]].iter().zip(&each) {
+            assert_eq!(sums, &tree.apply_at(w, &targets), "{blocks:?}");
+        }
         for (&k, got) in targets.iter().zip(tree.apply_at(&v, &targets)) {
             // The same leaf sums, so the same bits.
             assert_eq!(got[..3], all[3 * k..3 * k + 3], "u of {k}");

@@ -366,10 +366,11 @@ impl AccuracyControl {
 
     /// The largest sampled error of `tree` over the checked loads.
     pub fn sampled_error(&self, tree: &TreeMobility) -> f64 {
-        self.loads
+        let checked: Vec<&[f64]> = self.loads.iter().map(Vec::as_slice).collect();
+        tree.apply_at_each(&checked, &self.targets)
             .iter()
             .zip(&self.exact)
-            .map(|(v, e)| relative_error(self.blocks, &tree.apply_at(v, &self.targets), e))
+            .map(|(sums, e)| relative_error(self.blocks, sums, e))
             .fold(0.0, f64::max)
     }
 

@@ -173,22 +173,91 @@ const _: () = {
     }
 };
 
+/// Two loads in one expansion, translation in unbounded fluid: the
+/// channels of the first in lanes 0–3, of the second in lanes 4–7 (what
+/// the accuracy control checks, two loads for the cost of one upward
+/// pass).
+pub(super) const PAIRED_CHANNELS: usize = 2 * channels(false);
+
+/// The lane of the second load's `φ_x`, if `paired`.
+const fn second_load(paired: bool) -> Option<usize> {
+    if paired { Some(channels(false)) } else { None }
+}
+
+/// Where the moments of two loads go ([`paired_source`]): each load's
+/// dipoles in its `ψ`.
+pub(super) const PAIRED_LANES: SourceLanes = SourceLanes {
+    dipole: PSI,
+    second: Some(channels(false) + PSI),
+};
+
+/// One source of two loads `f` and `g` ([`PAIRED_CHANNELS`]): the
+/// [`source`] of each in its lanes, the second's dipole as the second
+/// dipole.
+#[inline(always)]
+pub(super) fn paired_source(delta: [f64; 3], a: f64, f: [f64; 3], g: [f64; 3]) -> PointSource {
+    let mut s = source(delta, a, f, None);
+    let second = source(delta, a, g, None);
+    let at = channels(false);
+    s.charges[at..2 * at].copy_from_slice(&second.charges[..at]);
+    s.second_dipole = second.dipole;
+    s
+}
+
 /// Re-centres the `ψ` of the expansion `coeffs` by `h` (the new centre
 /// minus the old one, negated: `ψ_new = ψ_old + h·φ`), coefficient by
-/// coefficient.
-pub(super) fn shift_psi(coeffs: &mut [Lanes], h: [f64; 3]) {
+/// coefficient; both loads' if `paired`.
+pub(super) fn shift_psi(coeffs: &mut [Lanes], h: [f64; 3], paired: bool) {
     for c in coeffs {
         c[PSI] += h[0] * c[PHI] + h[1] * c[PHI + 1] + h[2] * c[PHI + 2];
+        if let Some(o) = second_load(paired) {
+            c[o + PSI] += h[0] * c[o + PHI] + h[1] * c[o + PHI + 1] + h[2] * c[o + PHI + 2];
+        }
     }
 }
 
 /// [`shift_psi`] for the far cells in the lanes of a conversion batch,
 /// each by its own `h`.
 #[inline(always)]
-pub(super) fn shift_psi_lanes<V: Vector, const C: usize>(coeffs: &mut [[V; C]], h: [V; 3]) {
+pub(super) fn shift_psi_lanes<V: Vector, const C: usize>(
+    coeffs: &mut [[V; C]],
+    h: [V; 3],
+    paired: bool,
+) {
     for c in coeffs {
         c[PSI] = c[PSI] + h[0] * c[PHI] + h[1] * c[PHI + 1] + h[2] * c[PHI + 2];
+        if let Some(o) = second_load(paired) {
+            c[o + PSI] =
+                c[o + PSI] + h[0] * c[o + PHI] + h[1] * c[o + PHI + 1] + h[2] * c[o + PHI + 2];
+        }
     }
+}
+
+/// A paired evaluation ([`PAIRED_CHANNELS`]) as the evaluations of its two
+/// loads.
+#[inline(always)]
+pub(super) fn halves<V: Vector>(
+    e: &Evaluation<V, PAIRED_CHANNELS>,
+) -> [Evaluation<V, { channels(false) }>; 2] {
+    const AT: usize = channels(false);
+    let mut out = [Evaluation {
+        value: [V::splat(0.0); AT],
+        gradient: [[V::splat(0.0); AT]; 3],
+        second: [[V::splat(0.0); AT]; 6],
+    }; 2];
+    for (half, o) in out.iter_mut().enumerate() {
+        for c in 0..AT {
+            let from = half * AT + c;
+            o.value[c] = e.value[from];
+            for a in 0..3 {
+                o.gradient[a][c] = e.gradient[a][from];
+            }
+            for ab in 0..6 {
+                o.second[ab][c] = e.second[ab][from];
+            }
+        }
+    }
+    out
 }
 
 /// The velocities and angular velocities at [`WIDTH`] points `z` from the
@@ -303,7 +372,7 @@ mod tests {
         plan.load_batch(&[&reduced], &mut batch);
         let r = [0, 1, 2].map(|k| Portable::splat(x[k] - image[k]));
         // ψ about the target's centre, as the tree converts it.
-        shift_psi_lanes(&mut batch.multipoles, r.map(|c| -c));
+        shift_psi_lanes(&mut batch.multipoles, r.map(|c| -c), false);
         plan.m2l(r, &mut batch);
         let mut local = vec![[0.0; WIDTH]; plan.len()];
         plan.add_conversions(&mut batch, &mut local);

@@ -16,7 +16,7 @@ use crate::kernel::{self, self_rotation, self_translation};
 use crate::neighbors::OverlapLists;
 use crate::operator::direct::{
     Accumulator, FAR_AWAY, LoadBlock, SourceBlock, TARGETS_PER_TASK, Target, accumulate,
-    accumulate_in_runs,
+    accumulate_each, accumulate_in_runs,
 };
 use crate::operator::wall_sum::{WallTarget, accumulate_wall};
 use crate::particles::Particles;
@@ -215,6 +215,7 @@ impl TreeMobility {
             lists: &self.structure.lists,
             has_local: &self.structure.has_local,
             channels: channels::channels(self.blocks.rotation()),
+            paired: false,
         }
     }
 
@@ -228,6 +229,7 @@ impl TreeMobility {
             lists: &lists.lists,
             has_local: &lists.has_local,
             channels: image_channels(self.blocks.rotation()),
+            paired: false,
         })
     }
 
@@ -287,7 +289,9 @@ impl TreeMobility {
                 .par_chunks_mut(len)
                 .enumerate()
                 .filter(|(k, _)| cells[s + k].children > 0)
-                .for_each(|(k, out)| parent_multipole(&self.plan, cells, s + k, children, e, out));
+                .for_each(|(k, out)| {
+                    parent_multipole(&self.plan, cells, layer.paired, s + k, children, e, out)
+                });
         }
         m
     }
@@ -313,14 +317,7 @@ impl TreeMobility {
         load: &Prepared,
         multipoles: &Expansions,
     ) -> Vec<Vec<Sums>> {
-        let mut needed = vec![false; self.nodes.len()];
-        for &(l, _) in wanted {
-            let mut k = self.structure.leaves[l];
-            while !needed[k] {
-                needed[k] = true;
-                k = self.structure.parent[k] as usize;
-            }
-        }
+        let needed = self.needed(wanted);
         let locals = self.locals(multipoles, Some(&needed));
         wanted
             .par_iter()
@@ -369,32 +366,11 @@ impl TreeMobility {
     /// check costs the multipoles, O(N), instead of a whole product.
     pub fn apply_at(&self, input: &[f64], targets: &[usize]) -> Vec<[f64; 6]> {
         let load = self.prepare(input);
-        let mut sorted = vec![0; self.structure.order.len()];
-        for (i, &k) in self.structure.order.iter().enumerate() {
-            sorted[k] = i;
-        }
-        let mut leaf_of_sorted = vec![0; self.structure.order.len()];
-        for (l, &node) in self.structure.leaves.iter().enumerate() {
-            leaf_of_sorted[self.nodes[node].start..self.nodes[node].end].fill(l);
-        }
-        let leaf_of = |i: usize| leaf_of_sorted[i];
-        // The wanted leaves, each with its sampled spheres alone.
-        let mut by_leaf: Vec<(usize, usize)> = targets
-            .iter()
-            .map(|&k| (leaf_of(sorted[k]), sorted[k]))
-            .collect();
-        by_leaf.sort_unstable();
-        by_leaf.dedup();
-        let mut wanted: Vec<(usize, Vec<usize>)> = Vec::new();
-        for &(l, i) in &by_leaf {
-            match wanted.last_mut() {
-                Some((last, spheres)) if *last == l => spheres.push(i),
-                _ => wanted.push((l, vec![i])),
-            }
-        }
+        let sample = Sample::of(self, targets);
+        let wanted = &sample.wanted;
         let multipoles = self.multipoles(&load);
         let sums: Vec<Vec<Sums>> = match ranks::sharing() {
-            None => self.sums_of_leaves(&wanted, &load, &multipoles),
+            None => self.sums_of_leaves(wanted, &load, &multipoles),
             // Under `mpirun`, each rank sums a run of the wanted leaves.
             Some(team) => {
                 let size = |w: &(usize, Vec<usize>)| w.1.len();
@@ -415,18 +391,71 @@ impl TreeMobility {
                     .collect()
             }
         };
-        targets
-            .iter()
-            .map(|&k| {
-                let (i, l) = (sorted[k], leaf_of(sorted[k]));
-                let w = wanted
-                    .binary_search_by_key(&l, |w| w.0)
-                    .expect("every target's leaf was summed");
-                let at = wanted[w].1.binary_search(&i).expect("and the target in it");
-                let (u, w) = sums[w][at];
-                [u[0], u[1], u[2], w[0], w[1], w[2]]
+        sample.pick(targets, &sums)
+    }
+
+    /// [`Self::apply_at`] for each of `inputs`, the same numbers: in
+    /// unbounded fluid without rotation (and on one process), two loads at a
+    /// time in one expansion ([`channels::PAIRED_CHANNELS`]), so that both
+    /// cost one upward pass, one set of local expansions and the near sums'
+    /// geometry once.
+    pub fn apply_at_each(&self, inputs: &[&[f64]], targets: &[usize]) -> Vec<Vec<[f64; 6]>> {
+        let paired = !self.blocks.rotation() && self.floor.is_none() && ranks::sharing().is_none();
+        if !paired {
+            return inputs.iter().map(|v| self.apply_at(v, targets)).collect();
+        }
+        inputs
+            .chunks(2)
+            .flat_map(|pair| match pair {
+                [a, b] => self.apply_at_pair([a, b], targets).to_vec(),
+                _ => vec![self.apply_at(pair[0], targets)],
             })
             .collect()
+    }
+
+    /// [`Self::apply_at`] of two loads in one expansion.
+    fn apply_at_pair(&self, inputs: [&[f64]; 2], targets: &[usize]) -> [Vec<[f64; 6]>; 2] {
+        let loads = inputs.map(|v| self.prepare(v));
+        let sample = Sample::of(self, targets);
+        let layer = Layer {
+            channels: channels::PAIRED_CHANNELS,
+            paired: true,
+            ..self.free_layer()
+        };
+        let multipoles = self.layer_multipoles(layer, channels::PAIRED_LANES, |k| {
+            let node = &self.nodes[k];
+            (node.start..node.end)
+                .map(|j| {
+                    let delta = sub(self.x[j], node.centre);
+                    channels::paired_source(delta, self.a[j], loads[0].f[j], loads[1].f[j])
+                })
+                .collect()
+        });
+        let needed = self.needed(&sample.wanted);
+        let locals = self.layer_locals(layer, &multipoles, Some(&needed));
+        let sums: Vec<[Vec<Sums>; 2]> = sample
+            .wanted
+            .par_iter()
+            .map(|(l, spheres)| leaf_sums_paired(self, *l, spheres, &loads, &locals))
+            .collect();
+        [0, 1].map(|load| {
+            let of_load: Vec<Vec<Sums>> = sums.iter().map(|s| s[load].clone()).collect();
+            sample.pick(targets, &of_load)
+        })
+    }
+
+    /// The cells whose local expansions the leaves of `wanted` need: theirs
+    /// and their ancestors'.
+    fn needed(&self, wanted: &[(usize, Vec<usize>)]) -> Vec<bool> {
+        let mut needed = vec![false; self.nodes.len()];
+        for &(l, _) in wanted {
+            let mut k = self.structure.leaves[l];
+            while !needed[k] {
+                needed[k] = true;
+                k = self.structure.parent[k] as usize;
+            }
+        }
+        needed
     }
 
     /// About `count` targets (original indices) in `leaves` leaves spread
@@ -545,6 +574,70 @@ impl TreeMobility {
     }
 }
 
+/// The sampled spheres of the accuracy control as the tree sums them: the
+/// wanted leaves, each with its sampled spheres (sorted indices, in order).
+struct Sample {
+    /// `sorted[k]`: where original sphere `k` sits in sorted order.
+    sorted: Vec<usize>,
+    /// `leaf_of[i]`: the leaf of sorted sphere `i`.
+    leaf_of: Vec<usize>,
+    wanted: Vec<(usize, Vec<usize>)>,
+}
+
+impl Sample {
+    /// The leaves of the spheres `targets` (original indices) of `tree`.
+    fn of(tree: &TreeMobility, targets: &[usize]) -> Self {
+        let s = &tree.structure;
+        let mut sorted = vec![0; s.order.len()];
+        for (i, &k) in s.order.iter().enumerate() {
+            sorted[k] = i;
+        }
+        let mut leaf_of = vec![0; s.order.len()];
+        for (l, &node) in s.leaves.iter().enumerate() {
+            leaf_of[tree.nodes[node].start..tree.nodes[node].end].fill(l);
+        }
+        let mut by_leaf: Vec<(usize, usize)> = targets
+            .iter()
+            .map(|&k| (leaf_of[sorted[k]], sorted[k]))
+            .collect();
+        by_leaf.sort_unstable();
+        by_leaf.dedup();
+        let mut wanted: Vec<(usize, Vec<usize>)> = Vec::new();
+        for &(l, i) in &by_leaf {
+            match wanted.last_mut() {
+                Some((last, spheres)) if *last == l => spheres.push(i),
+                _ => wanted.push((l, vec![i])),
+            }
+        }
+        Self {
+            sorted,
+            leaf_of,
+            wanted,
+        }
+    }
+
+    /// The sums of `targets` from `sums`, the sums of the wanted leaves'
+    /// spheres.
+    fn pick(&self, targets: &[usize], sums: &[Vec<Sums>]) -> Vec<[f64; 6]> {
+        targets
+            .iter()
+            .map(|&k| {
+                let (i, l) = (self.sorted[k], self.leaf_of[self.sorted[k]]);
+                let w = self
+                    .wanted
+                    .binary_search_by_key(&l, |w| w.0)
+                    .expect("every target's leaf was summed");
+                let at = self.wanted[w]
+                    .1
+                    .binary_search(&i)
+                    .expect("and the target in it");
+                let (u, w) = sums[w][at];
+                [u[0], u[1], u[2], w[0], w[1], w[2]]
+            })
+            .collect()
+    }
+}
+
 /// One kind of interaction that the tree expands: the spheres' with one
 /// another, or with the floor's images ([`super::floor`]). Both have the
 /// tree's cells (as sets of spheres) and depths; they differ in where the
@@ -558,9 +651,11 @@ struct Layer<'a> {
     lists: &'a Lists,
     /// Whether a target cell's local expansion is not zero.
     has_local: &'a [bool],
-    /// The potentials expanded ([`channels::channels`] or
-    /// [`image_channels`]).
+    /// The potentials expanded ([`channels::channels`],
+    /// [`image_channels`] or [`channels::PAIRED_CHANNELS`]).
     channels: usize,
+    /// Whether the channels hold two loads ([`channels::PAIRED_CHANNELS`]).
+    paired: bool,
 }
 
 /// Multipoles or local expansions of every cell: the spheres', and the
@@ -593,13 +688,14 @@ dispatched! {
     /// The reduced multipole of inner cell `k` of `cells` from its
     /// children's reduced multipoles (M2M), which `children` holds from
     /// node `first` on.
-    fn parent_multipole => parent_multipole_with(plan: &Plan, cells: &[Node], k: usize, children: &[Lanes], first: usize, out: &mut [Lanes]) -> ()
+    fn parent_multipole => parent_multipole_with(plan: &Plan, cells: &[Node], paired: bool, k: usize, children: &[Lanes], first: usize, out: &mut [Lanes]) -> ()
 }
 
 #[inline(always)]
 fn parent_multipole_with<V: Vector>(
     plan: &Plan,
     cells: &[Node],
+    paired: bool,
     k: usize,
     children: &[Lanes],
     first: usize,
@@ -613,7 +709,7 @@ fn parent_multipole_with<V: Vector>(
     for c in node.first_child..node.first_child + node.children {
         let h = sub(cells[c].centre, node.centre);
         moved.copy_from_slice(&children[(c - first) * len..(c - first + 1) * len]);
-        shift_psi(&mut moved, h);
+        shift_psi(&mut moved, h, paired);
         plan.m2m::<V>(h, &moved, &mut scratch, &mut full);
     }
     plan.reduce(&mut full, out);
@@ -643,7 +739,7 @@ fn local_with<V: Vector>(
     if k > 0 && layer.has_local[parent] {
         let h = sub(node.centre, layer.targets[parent].centre);
         let mut parent_local = parents[parent * len..(parent + 1) * len].to_vec();
-        shift_psi(&mut parent_local, [-h[0], -h[1], -h[2]]);
+        shift_psi(&mut parent_local, [-h[0], -h[1], -h[2]], layer.paired);
         plan.l2l::<V>(h, &parent_local, &mut scratch, out);
     }
     const FREE: usize = channels::channels(false);
@@ -691,7 +787,8 @@ fn convert_far<V: Vector, const C: usize>(
             *lane = distance(far);
         }
         let r: [V; 3] = [0, 1, 2].map(|a| V::load(&r.map(|lane| lane[a])));
-        channels::shift_psi_lanes(&mut batch.multipoles, [-r[0], -r[1], -r[2]]);
+        let back = [-r[0], -r[1], -r[2]];
+        channels::shift_psi_lanes(&mut batch.multipoles, back, layer.paired);
         plan.m2l(r, &mut batch);
     }
     plan.add_conversions(&mut batch, out);
@@ -799,6 +896,69 @@ fn leaf_sums_blocks<V: Vector, const ROTATION: bool>(
                 let di = d[i];
                 sums.0 = sums.0.map(|c| di * c);
                 sums.1 = sums.1.map(|c| di * c);
+            }
+        }
+    }
+    out
+}
+
+dispatched! {
+    /// [`leaf_sums`] of two loads from their paired local expansions
+    /// (translation in unbounded fluid).
+    fn leaf_sums_paired => leaf_sums_paired_with(tree: &TreeMobility, l: usize, targets: &[usize], loads: &[Prepared; 2], locals: &[Lanes]) -> [Vec<Sums>; 2]
+}
+
+#[inline(always)]
+fn leaf_sums_paired_with<V: Vector>(
+    tree: &TreeMobility,
+    l: usize,
+    targets: &[usize],
+    loads: &[Prepared; 2],
+    locals: &[Lanes],
+) -> [Vec<Sums>; 2] {
+    let s = &tree.structure;
+    let plan = &tree.plan;
+    let k = s.leaves[l];
+    let node = &tree.nodes[k];
+    let (ns, ne) = s.lists.near_ranges[k];
+    // Plain loops, no closures: everything here must inline into the
+    // vector-feature caller to be compiled with its instructions.
+    let mut out = [
+        Vec::with_capacity(targets.len()),
+        Vec::with_capacity(targets.len()),
+    ];
+    for &i in targets {
+        let target = Target::at(tree.x[i], tree.a[i]);
+        let (mut first, mut second) = (Accumulator::zero(), Accumulator::zero());
+        for &src in &s.lists.near[ns as usize..ne as usize] {
+            let (b0, b1) = s.block_ranges[src as usize];
+            let blocks = [&loads[0].loads[b0..b1], &loads[1].loads[b0..b1]];
+            let acc = [&mut first, &mut second];
+            accumulate_each::<V, false, 2>(&tree.source_blocks[b0..b1], blocks, &target, acc);
+        }
+        for ((acc, load), out) in [first, second].iter().zip(loads).zip(&mut out) {
+            let (mut u, mut w) = acc.sums();
+            tree.add_overlaps_and_self(i, load, &mut u, &mut w);
+            out.push((u, w));
+        }
+    }
+    if s.has_local[k] {
+        let local = &locals[k * plan.len()..(k + 1) * plan.len()];
+        let mut scratch = vec![V::splat(0.0); plan.len()];
+        for (at, chunk) in targets.chunks(WIDTH).enumerate() {
+            let (z, a) = target_lanes::<V>(tree, chunk, node.centre, |i| tree.x[i]);
+            let e = plan.l2p::<V, { channels::PAIRED_CHANNELS }>(z, local, &mut scratch);
+            for (half, out) in channels::halves(&e).iter().zip(&mut out) {
+                let (u, _) = channels::velocities(half, z, a);
+                let u = u.map(V::store);
+                for (lane, sums) in out[at * WIDTH..at * WIDTH + chunk.len()]
+                    .iter_mut()
+                    .enumerate()
+                {
+                    for (s, uc) in sums.0.iter_mut().zip(&u) {
+                        *s += uc[lane];
+                    }
+                }
             }
         }
     }
