@@ -48,6 +48,28 @@ pub(super) struct SourceBlock {
     pub(super) radius2: [f64; WIDTH],
 }
 
+/// Blocks of [`WIDTH`] lanes laid out by `slots` (each lane's sphere, or
+/// `None` for padding): every block starts as `padding`, and
+/// `fill(block, lane, j)` writes sphere `j` into a lane.
+pub(super) fn pack_lanes<B: Copy>(
+    slots: &[Option<usize>],
+    padding: B,
+    fill: impl Fn(&mut B, usize, usize),
+) -> Vec<B> {
+    slots
+        .chunks_exact(WIDTH)
+        .map(|lanes| {
+            let mut b = padding;
+            for (l, slot) in lanes.iter().enumerate() {
+                if let Some(j) = *slot {
+                    fill(&mut b, l, j);
+                }
+            }
+            b
+        })
+        .collect()
+}
+
 /// Forces and torques of [`WIDTH`] sources.
 #[derive(Clone, Copy, Default)]
 pub(super) struct LoadBlock {

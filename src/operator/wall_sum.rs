@@ -4,7 +4,7 @@
 //! same vector types as the free-space sum. Spheres that overlap the floor
 //! are damped on their rows and columns ([`crate::domain`]).
 
-use super::direct::{Accumulator, FAR_AWAY, LoadBlock};
+use super::direct::{Accumulator, FAR_AWAY, LoadBlock, pack_lanes};
 use crate::kernel::wall::{WallPair, wall_blocks};
 use crate::particles::Particles;
 use crate::simd::{Real, Vector, WIDTH};
@@ -60,21 +60,12 @@ impl WallSourceBlock {
             h: [1.0; WIDTH],
             a2: [0.0; WIDTH],
         };
-        slots
-            .chunks_exact(WIDTH)
-            .map(|lanes| {
-                let mut b = padding;
-                for (l, slot) in lanes.iter().enumerate() {
-                    if let Some(j) = *slot {
-                        b.x[l] = x[j][0];
-                        b.y[l] = x[j][1];
-                        b.h[l] = heights[j];
-                        b.a2[l] = a[j] * a[j];
-                    }
-                }
-                b
-            })
-            .collect()
+        pack_lanes(slots, padding, |b, l, j| {
+            b.x[l] = x[j][0];
+            b.y[l] = x[j][1];
+            b.h[l] = heights[j];
+            b.a2[l] = a[j] * a[j];
+        })
     }
 }
 

@@ -16,7 +16,7 @@ use crate::kernel::{self, self_rotation, self_translation};
 use crate::neighbors::OverlapLists;
 use crate::operator::direct::{
     Accumulator, FAR_AWAY, LoadBlock, SourceBlock, TARGETS_PER_TASK, Target, accumulate,
-    accumulate_each, accumulate_in_runs,
+    accumulate_each, accumulate_in_runs, pack_lanes,
 };
 use crate::operator::wall_sum::{WallTarget, accumulate_wall};
 use crate::particles::Particles;
@@ -1138,20 +1138,11 @@ pub(super) fn pack_sources(slots: &[Option<usize>], x: &[[f64; 3]], a: &[f64]) -
         z: [FAR_AWAY; WIDTH],
         ..Default::default()
     };
-    slots
-        .chunks_exact(WIDTH)
-        .map(|lanes| {
-            let mut b = padding;
-            for (l, slot) in lanes.iter().enumerate() {
-                if let Some(j) = *slot {
-                    b.x[l] = x[j][0];
-                    b.y[l] = x[j][1];
-                    b.z[l] = x[j][2];
-                    b.radius[l] = a[j];
-                    b.radius2[l] = a[j] * a[j];
-                }
-            }
-            b
-        })
-        .collect()
+    pack_lanes(slots, padding, |b, l, j| {
+        b.x[l] = x[j][0];
+        b.y[l] = x[j][1];
+        b.z[l] = x[j][2];
+        b.radius[l] = a[j];
+        b.radius2[l] = a[j] * a[j];
+    })
 }
