@@ -153,6 +153,15 @@ impl Path {
         Self::Portable
     }
 
+    /// The path's name as a reader knows the instructions.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Portable => "portable",
+            Self::Avx2 => "AVX2",
+            Self::Avx512 => "AVX-512",
+        }
+    }
+
     /// The path of this process: [`Self::supported`], lower if
     /// `SEDIMENT_SIMD` asks for it, or what [`Self::select`] set last.
     pub fn current() -> Self {

@@ -52,13 +52,15 @@ impl Machine {
         }
     }
 
-    /// The line each table carries: machine, threads, date.
+    /// The line each table carries: machine, the kernels' vector path
+    /// ([`sediment::simd::Path::current`]), threads, date.
     pub fn stamp(&self) -> String {
         format!(
-            "{} ({} CPUs, {:.0} GiB), {} threads, {}",
+            "{} ({} CPUs, {:.0} GiB, {} kernels), {} threads, {}",
             self.cpu,
             self.cpus,
             self.memory as f64 / (1u64 << 30) as f64,
+            sediment::simd::Path::current().name(),
             self.threads,
             self.date
         )
