@@ -496,13 +496,13 @@ impl TreeMobility {
             sorted[k] = i;
         }
         let sorted: Vec<usize> = targets.iter().map(|&k| sorted[k]).collect();
+        let refs: Vec<&Prepared> = loads.iter().collect();
         // Per load, the sums of the targets `sorted`.
         let exact = |sorted: &[usize]| -> Vec<Vec<[f64; 6]>> {
             let mut all: Vec<Vec<[f64; 6]>> = vec![Vec::new(); loads.len()];
             let chunks: Vec<Vec<Vec<[f64; 6]>>> = sorted
                 .par_chunks(TARGETS_PER_TASK)
                 .map(|chunk| {
-                    let refs: Vec<&Prepared> = loads.iter().collect();
                     refs.chunks(2)
                         .flat_map(|pair| match pair.len() {
                             2 => exact_sums_two(self, chunk, pair),
