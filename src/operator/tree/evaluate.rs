@@ -444,6 +444,15 @@ impl TreeMobility {
         })
     }
 
+    /// `positions()[k]`: where original sphere `k` sits in sorted order.
+    fn positions(&self) -> Vec<usize> {
+        let mut position = vec![0; self.structure.order.len()];
+        for (i, &k) in self.structure.order.iter().enumerate() {
+            position[k] = i;
+        }
+        position
+    }
+
     /// The cells whose local expansions the leaves of `wanted` need: theirs
     /// and their ancestors'.
     fn needed(&self, wanted: &[(usize, Vec<usize>)]) -> Vec<bool> {
@@ -491,11 +500,8 @@ impl TreeMobility {
     /// geometry (offsets, inverse distances) is computed once for both.
     pub fn exact_at_each(&self, inputs: &[&[f64]], targets: &[usize]) -> Vec<Vec<[f64; 6]>> {
         let loads: Vec<Prepared> = inputs.iter().map(|v| self.prepare(v)).collect();
-        let mut sorted = vec![0; self.structure.order.len()];
-        for (i, &k) in self.structure.order.iter().enumerate() {
-            sorted[k] = i;
-        }
-        let sorted: Vec<usize> = targets.iter().map(|&k| sorted[k]).collect();
+        let position = self.positions();
+        let sorted: Vec<usize> = targets.iter().map(|&k| position[k]).collect();
         let refs: Vec<&Prepared> = loads.iter().collect();
         // Per load, the sums of the targets `sorted`.
         let exact = |sorted: &[usize]| -> Vec<Vec<[f64; 6]>> {
@@ -588,10 +594,7 @@ impl Sample {
     /// The leaves of the spheres `targets` (original indices) of `tree`.
     fn of(tree: &TreeMobility, targets: &[usize]) -> Self {
         let s = &tree.structure;
-        let mut sorted = vec![0; s.order.len()];
-        for (i, &k) in s.order.iter().enumerate() {
-            sorted[k] = i;
-        }
+        let sorted = tree.positions();
         let mut leaf_of = vec![0; s.order.len()];
         for (l, &node) in s.leaves.iter().enumerate() {
             leaf_of[tree.nodes[node].start..tree.nodes[node].end].fill(l);

@@ -12,7 +12,7 @@
 //! positions, not to the centres (the same cells wherever no sphere
 //! overlaps the floor).
 
-use super::octree::{Lists, Node, fit_nodes, interaction_lists, parents, sub};
+use super::octree::{Lists, Node, fit_nodes, interaction_lists, sub};
 use crate::domain::wall_height_and_damping;
 use crate::operator::wall_sum::WallSourceBlock;
 
@@ -82,15 +82,16 @@ impl Floor {
     }
 
     /// The interaction lists of the cells (targets) with the images' cells
-    /// (sources) at opening angle `theta`.
-    pub(super) fn lists(&self, levels: &[(usize, usize)], theta: f64) -> FloorLists {
+    /// (sources) at opening angle `theta`; the cells' depths `levels` and
+    /// `parent`s are the tree's.
+    pub(super) fn lists(
+        &self,
+        levels: &[(usize, usize)],
+        parent: &[u32],
+        theta: f64,
+    ) -> FloorLists {
         let lists = interaction_lists(&self.targets, &self.images, levels, theta);
-        let parent = parents(&self.targets);
-        let mut has_local = vec![false; self.targets.len()];
-        for k in 0..self.targets.len() {
-            let (s, e) = lists.far_ranges[k];
-            has_local[k] = e > s || (k > 0 && has_local[parent[k] as usize]);
-        }
+        let has_local = lists.has_local(parent);
         FloorLists { lists, has_local }
     }
 

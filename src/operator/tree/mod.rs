@@ -165,11 +165,7 @@ impl TreeMobility {
             || interaction_lists(&nodes, &nodes, &levels, params.theta),
             || overlap_lists(&x, &a),
         );
-        let mut has_local = vec![false; nodes.len()];
-        for k in 0..nodes.len() {
-            let (s, e) = lists.far_ranges[k];
-            has_local[k] = e > s || (k > 0 && has_local[parent[k] as usize]);
-        }
+        let has_local = lists.has_local(&parent);
         let (block_ranges, slots) = leaf_layout(&nodes, &leaves);
         let mut leaves_by_position: Vec<usize> = (0..leaves.len()).collect();
         leaves_by_position.sort_unstable_by_key(|&l| nodes[leaves[l]].start);
@@ -178,7 +174,9 @@ impl TreeMobility {
             .domain
             .floor()
             .map(|level| Floor::new(level, &nodes, &slots, &x, &a));
-        let floor_lists = floor.as_ref().map(|f| f.lists(&levels, params.theta));
+        let floor_lists = floor
+            .as_ref()
+            .map(|f| f.lists(&levels, &parent, params.theta));
         Self {
             blocks,
             params,

@@ -204,6 +204,19 @@ pub(super) struct Lists {
     pub(super) near: Vec<u32>,
 }
 
+impl Lists {
+    /// Whether each target cell's local expansion is not zero: it or an
+    /// ancestor (by `parent`, parents before children) has far cells.
+    pub(super) fn has_local(&self, parent: &[u32]) -> Vec<bool> {
+        let mut has_local = vec![false; self.far_ranges.len()];
+        for k in 0..has_local.len() {
+            let (s, e) = self.far_ranges[k];
+            has_local[k] = e > s || (k > 0 && has_local[parent[k] as usize]);
+        }
+        has_local
+    }
+}
+
 /// Whether source `s` may be expanded at target `t`: the expansions
 /// converge, `b_t + b_s ≤ θ d` (`d` the distance of their centres, `b`
 /// their reaches), and no sphere of one overlaps a sphere of the other, so
