@@ -70,6 +70,23 @@ fn weights_scale_with_volume_and_buoyancy() {
 }
 
 #[test]
+fn a_cloud_gives_every_sphere_its_velocities() {
+    let s = parse(
+        "[[particle]]\nposition = [0.0, 0.0, -50.0]\n\
+         [[cloud]]\ncount = 4\ncloud_radius = 10.0\nvelocity = [0.0, 0.0, -1.0]\n\
+         angular_velocity = [0.1, 0.0, 0.0]\n",
+    )
+    .unwrap();
+    assert_eq!(s.velocity[0], [0.0; 3]);
+    assert!(s.velocity[1..].iter().all(|&v| v == [0.0, 0.0, -1.0]));
+    assert!(
+        s.angular_velocity[1..]
+            .iter()
+            .all(|&w| w == [0.1, 0.0, 0.0])
+    );
+}
+
+#[test]
 fn same_seed_same_cloud() {
     let text = "[[cloud]]\ncount = 200\ncloud_radius = 20.0\nradius_range = [0.5, 1.5]\nseed = 9\n";
     assert_eq!(
@@ -216,6 +233,12 @@ const MALFORMED: &[(&str, usize, &str, &str)] = &[
         4,
         "cloud[0].radius_range",
         "smallest",
+    ),
+    (
+        "[[cloud]]\ncount = 5\ncloud_radius = 10.0\nvelocity = [1.0, nan, 0.0]\n",
+        4,
+        "cloud[0].velocity",
+        "finite",
     ),
     (
         "[[cloud]]\ncount = 5\ncloud_radius = 10.0\nradius = 1.0\nradius_range = [1.0, 2.0]\n",

@@ -402,7 +402,7 @@ fn resistance_section(r: &mut Report, sets: &Sets, machine: &Machine) -> Result<
          LU = dense assembly (the set-up) + faer factorisation + solve; GMRES = \
          set-up (the operator, with the tree's build and accuracy control, and \
          the preconditioner: above 64 spheres the two-level one, whose coarse \
-         matrix takes a vectorised pass over all pairs) + iterations, to a \
+         matrix is summed group to group through nested cells) + iterations, to a \
          relative residual of {:.0e} on the direct sum, or on the tree until \
          its estimate of the forces' relative error (`estimate`) is within the \
          asked 1e-3 or 1e-6 (src/resistance.rs: it chooses the GMRES tolerance \

@@ -167,4 +167,6 @@ pub struct RawCloud {
     pub min_gap: Option<Spanned<f64>>,
     pub seed: Option<u64>,
     pub density_ratio: Option<Spanned<f64>>,
+    pub velocity: Option<Vec3>,
+    pub angular_velocity: Option<Vec3>,
 }

@@ -538,14 +538,16 @@ fn cloud(
         seed: raw.seed.unwrap_or(1),
         planar,
     };
+    let v = c.opt_vec3(&raw.velocity, &format!("{key}.velocity"))?;
+    let w = c.opt_vec3(&raw.angular_velocity, &format!("{key}.angular_velocity"))?;
     let placed = generate::cloud(&spec).map_err(|why| c.err(cl.span(), &key, why))?;
     for (p, a) in placed {
         spheres.push(
             p,
             a,
             gamma,
-            [0.0; 3],
-            [0.0; 3],
+            v,
+            w,
             Origin {
                 span: cl.span(),
                 key: key.clone(),

@@ -1,0 +1,320 @@
+//! Right preconditioners for the resistance problem `M F = U`.
+//!
+//! * [`self_resistance`]: the inverse self mobility, `a` for force rows and
+//!   `4a³/3` for torque rows. It scales the system exactly as the thesis's T̃
+//!   is scaled (docs/MODEL.md §4), so that every diagonal block is the identity.
+//! * [`TwoLevel`]: the exact inverse mobility of small blocks of
+//!   neighbouring spheres, plus a coarse correction on the translations of
+//!   groups of them. Close pairs give the preconditioned operator its
+//!   smallest eigenvalues (their relative motions have mobilities far
+//!   below the self mobility), which the block inverses `B⁻¹` remove; the
+//!   mobility's large eigenvalues belong to smooth, collective force
+//!   distributions (a group of spheres drags the fluid with it: the
+//!   eigenvalue of a uniform force over a cloud of radius R grows like
+//!   φ (R/a)²), which no local inverse can touch and which make GMRES's
+//!   iteration count grow with N. With `Z` the indicator vectors of the
+//!   groups (one per group and direction), `E = Zᵀ M Z` and
+//!   `Π = Z (ZᵀZ)⁻¹ Zᵀ`,
+//!
+//!   ```text
+//!   P = B⁻¹ (I − Π) + Z E⁻¹ Zᵀ
+//!   ```
+//!
+//!   is exact on the coarse space (`Zᵀ M P Z = Zᵀ Z`, a Galerkin coarse
+//!   solve) and the block inverses on the rest. Measured on random clouds
+//!   of 1000 spheres at φ = 5%: 58 → 30 GMRES iterations with diagonal
+//!   blocks (docs/PERFORMANCE_HISTORY.md). `E` is summed group to group
+//!   through nested cells ([`coarse`]): exactly, pair by pair, for groups
+//!   and cells near each other, by an expansion about their centroids for
+//!   those far apart, so its cost grows like the number of groups squared
+//!   plus N times the near cells' spheres, not like N²; it is factorised
+//!   once (Cholesky, size 3 × groups), the blocks each once, per
+//!   configuration.
+
+mod coarse;
+mod local;
+
+use crate::kernel;
+use crate::kernel::wall::{WallPair, wall_blocks};
+use crate::operator::Blocks;
+use crate::particles::Particles;
+use crate::solver::{Diagonal, Preconditioner};
+use coarse::{GroupSums, Groups};
+use faer::linalg::solvers::{Llt, PartialPivLu, Solve};
+use faer::{Mat, Side};
+use local::LocalBlocks;
+use nalgebra::Matrix3;
+use rayon::prelude::*;
+use std::collections::HashMap;
+
+/// The inverse of the self mobility's diagonal as a diagonal right
+/// preconditioner: `a` and `4a³/3` in unbounded fluid, the inverse of the
+/// diagonal of the self block with its wall terms above a floor
+/// (docs/MODEL.md §11; a sphere damped to a zero diagonal keeps the free
+/// value, which only scales).
+pub fn self_resistance(p: &Particles, blocks: Blocks) -> Diagonal {
+    let n = p.len();
+    let mut d = vec![0.0; blocks.dim(n)];
+    let wall = p.wall_heights();
+    for (k, &a) in p.radius.iter().enumerate() {
+        let (mut t, mut r) = (
+            [kernel::self_translation(a); 3],
+            [kernel::self_rotation(a); 3],
+        );
+        if let Some((heights, damping)) = &wall {
+            let own = WallPair {
+                rx: 0.0,
+                ry: 0.0,
+                hi: heights[k],
+                hj: heights[k],
+                ai2: a * a,
+                aj2: a * a,
+            };
+            let [tt, _, _, rr] = wall_blocks::<f64, true>(&own).matrices(0.0, 0.0);
+            let d2 = damping[k] * damping[k];
+            for c in 0..3 {
+                t[c] = d2 * (t[c] + tt[c][c]);
+                r[c] = d2 * (r[c] + rr[c][c]);
+            }
+        }
+        let inverse = |m: f64, free: f64| if m > 0.0 { 1.0 / m } else { 1.0 / free };
+        for c in 0..3 {
+            d[3 * k + c] = inverse(t[c], kernel::self_translation(a));
+            if blocks.rotation() {
+                d[3 * n + 3 * k + c] = inverse(r[c], kernel::self_rotation(a));
+            }
+        }
+    }
+    Diagonal(d)
+}
+
+/// How [`TwoLevel`] groups spheres.
+#[derive(Clone, Debug, PartialEq)]
+pub struct CoarseParams {
+    /// Aimed-for spheres per group (cells of a uniform grid). Default 4:
+    /// smaller groups resolve more of the smooth spectrum (measured: 8 per
+    /// group gave 42 iterations, 4 gave 34, 3 gave 30 at N = 1000).
+    pub spheres_per_group: f64,
+    /// Most groups, which bounds the coarse factorisation at (3 × groups)³/3
+    /// flops and `E` at (3 × groups)² doubles. Default 1200 (a 3600² matrix,
+    /// 100 MiB, factorised in about 0.3 s with 2 threads): measured at
+    /// 2·10⁴ spheres, φ = 10%, forces to 1e-3 on the tree, 600 groups took
+    /// 33 GMRES iterations and 1200 took 25.
+    pub max_groups: usize,
+    /// Aimed-for spheres per local block (cells of a uniform grid, however
+    /// many): the fine part inverts the exact mobility of each block.
+    /// Default 16: measured at 2·10⁴ spheres, φ = 10%, forces to 1e-3 on
+    /// the tree, single spheres (the self resistances) took 38 GMRES
+    /// iterations, blocks of 16 took 33, of 32 no fewer.
+    pub spheres_per_block: f64,
+    /// `η` of [`coarse`]: groups (and cells) whose centroids are at least
+    /// `η` times the sum of their extents apart have their Galerkin block
+    /// expanded. Default 1, the least that keeps every pair's offset inside
+    /// the expansion's radius of convergence; it changes nothing GMRES
+    /// sees: at 2·10⁴ spheres, φ = 10%, η = 0.7, 1 and ∞ (every block
+    /// exact) all took 49 iterations, and η = 1 sums `E` in a twentieth of
+    /// the time of η = ∞ (docs/PERFORMANCE_HISTORY.md).
+    pub separation: f64,
+    /// Aimed-for spheres per cell of the finest level the Galerkin blocks
+    /// are summed over ([`coarse`]). Default 2: the near blocks are summed
+    /// pair by pair in cells this small.
+    pub spheres_per_cell: f64,
+}
+
+impl Default for CoarseParams {
+    fn default() -> Self {
+        Self {
+            spheres_per_group: 4.0,
+            max_groups: 1200,
+            spheres_per_block: 16.0,
+            separation: 1.0,
+            spheres_per_cell: 2.0,
+        }
+    }
+}
+
+/// Self-resistance scaling plus a Galerkin coarse correction on groups of
+/// neighbouring spheres (module documentation).
+pub struct TwoLevel {
+    local: LocalBlocks,
+    n: usize,
+    /// The spheres' groups (the coarse space) as the last of the nested
+    /// levels their Galerkin mobility is summed over.
+    groups: Groups,
+    /// The factors of `E = Zᵀ M^tt Z`.
+    coarse: Factors,
+}
+
+impl TwoLevel {
+    /// The two-level preconditioner of the spheres `p`.
+    pub fn new(p: &Particles, blocks: Blocks, params: &CoarseParams) -> Self {
+        let mut levels = coarse::hierarchy(
+            p,
+            params.spheres_per_group,
+            params.spheres_per_cell,
+            params.max_groups,
+        );
+        let sums = GroupSums::new(p, &levels, params.separation);
+        let top = levels.len() - 1;
+        let count = levels[top].len();
+        let rows: Vec<Vec<Matrix3<f64>>> = (0..count)
+            .into_par_iter()
+            .map(|a| (0..count).map(|b| sums.block(top, a, b)).collect())
+            .collect();
+        let coarse = Factors::new(Mat::from_fn(3 * count, 3 * count, |r, c| {
+            rows[r / 3][c / 3][(r % 3, c % 3)]
+        }));
+        let groups = coarse::of_spheres(levels.pop().expect("one level at least"), &levels);
+        Self {
+            local: LocalBlocks::new(p, blocks, params.spheres_per_block),
+            n: p.len(),
+            groups,
+            coarse,
+        }
+    }
+
+    /// Number of groups (coarse unknowns / 3).
+    pub fn groups(&self) -> usize {
+        self.groups.len()
+    }
+}
+
+/// The factors of the coarse matrix `E`: Cholesky's, as `E` is symmetric
+/// and, summed exactly, positive definite (`M` is, and `Z` has full rank);
+/// with its far blocks expanded it could in principle lose definiteness,
+/// and then partial-pivoting LU serves.
+enum Factors {
+    Cholesky(Llt<f64>),
+    Lu(PartialPivLu<f64>),
+}
+
+impl Factors {
+    fn new(e: Mat<f64>) -> Self {
+        match e.llt(Side::Lower) {
+            Ok(f) => Self::Cholesky(f),
+            Err(_) => Self::Lu(e.partial_piv_lu()),
+        }
+    }
+}
+
+/// `Zᵀ v`: the sums of the 3-vectors of `v` over the members of every one
+/// of `count` groups, `group[k]` that of member `k`.
+fn restrict(v: &[f64], group: &[usize], count: usize) -> Vec<f64> {
+    let mut sums = vec![0.0; 3 * count];
+    for (k, &g) in group.iter().enumerate() {
+        for a in 0..3 {
+            sums[3 * g + a] += v[3 * k + a];
+        }
+    }
+    sums
+}
+
+/// `(I − Π) v = v − Z (ZᵀZ)⁻¹ Zᵀ v`, given `sums = Zᵀ v`: every member's
+/// 3-vector less its group's mean.
+fn remove_means(v: &[f64], sums: &[f64], groups: &Groups) -> Vec<f64> {
+    let mut fine = v.to_vec();
+    for (k, &g) in groups.of_member.iter().enumerate() {
+        let size = groups.members[g].len() as f64;
+        for a in 0..3 {
+            fine[3 * k + a] -= sums[3 * g + a] / size;
+        }
+    }
+    fine
+}
+
+/// `y += Z c`: every member's 3-vector gains its group's.
+fn prolong_add(c: &[f64], group: &[usize], y: &mut [f64]) {
+    for (k, &g) in group.iter().enumerate() {
+        for a in 0..3 {
+            y[3 * k + a] += c[3 * g + a];
+        }
+    }
+}
+
+/// Groups spheres by the cells of a uniform grid whose cell volume holds
+/// about `spheres_per_group` spheres on average, coarsened until there are at
+/// most `max_groups` non-empty cells. Returns each sphere's group and the
+/// number of groups.
+fn grid_groups(p: &Particles, spheres_per_group: f64, max_groups: usize) -> (Vec<usize>, usize) {
+    let n = p.len();
+    let pad = p.max_radius();
+    let lo = [&p.x, &p.y, &p.z].map(|c| c.iter().copied().fold(f64::INFINITY, f64::min) - pad);
+    let hi = [&p.x, &p.y, &p.z].map(|c| c.iter().copied().fold(f64::NEG_INFINITY, f64::max) + pad);
+    let volume: f64 = (0..3).map(|k| hi[k] - lo[k]).product();
+    let mut side = (volume * spheres_per_group / n as f64).cbrt();
+    loop {
+        let mut index: HashMap<[i64; 3], usize> = HashMap::new();
+        let group: Vec<usize> = (0..n)
+            .map(|k| {
+                let c = [p.x[k], p.y[k], p.z[k]];
+                let key = [0, 1, 2].map(|d| ((c[d] - lo[d]) / side).floor() as i64);
+                let next = index.len();
+                *index.entry(key).or_insert(next)
+            })
+            .collect();
+        if index.len() <= max_groups.max(1) {
+            return (group, index.len());
+        }
+        side *= (index.len() as f64 / max_groups as f64).cbrt() * 1.05;
+    }
+}
+
+impl Preconditioner for TwoLevel {
+    fn apply(&self, v: &[f64], z: &mut [f64]) {
+        // z = B⁻¹ (v − Π v) + Z E⁻¹ Zᵀ v, Π acting on the force rows.
+        let forces = &v[..3 * self.n];
+        let sums = restrict(forces, &self.groups.of_member, self.groups.len());
+        let mut fine = remove_means(forces, &sums, &self.groups);
+        fine.extend_from_slice(&v[3 * self.n..]);
+        self.local.apply(&fine, z);
+        let mut coarse = Mat::from_fn(sums.len(), 1, |i, _| sums[i]);
+        match &self.coarse {
+            Factors::Cholesky(f) => f.solve_in_place(coarse.as_mut()),
+            Factors::Lu(f) => f.solve_in_place(coarse.as_mut()),
+        }
+        let coarse: Vec<f64> = (0..sums.len()).map(|i| coarse[(i, 0)]).collect();
+        prolong_add(&coarse, &self.groups.of_member, &mut z[..3 * self.n]);
+    }
+}
+
+/// From this many spheres on, [`ResistancePreconditioner::choose`] takes the
+/// two-level preconditioner; below, GMRES needs only a few dozen iterations
+/// with the diagonal alone and the coarse set-up would not pay.
+pub const TWO_LEVEL_FROM: usize = 64;
+
+/// The preconditioner a resistance solve uses, chosen from the scene's size.
+pub enum ResistancePreconditioner {
+    /// The inverse self mobility of every sphere.
+    SelfResistance(Diagonal),
+    /// The self resistances with a coarse correction.
+    TwoLevel(Box<TwoLevel>),
+}
+
+impl ResistancePreconditioner {
+    /// The preconditioner for the spheres `p`: two-level when it pays, self resistances otherwise.
+    pub fn choose(p: &Particles, blocks: Blocks) -> Self {
+        if p.len() >= TWO_LEVEL_FROM {
+            Self::TwoLevel(Box::new(TwoLevel::new(p, blocks, &CoarseParams::default())))
+        } else {
+            Self::SelfResistance(self_resistance(p, blocks))
+        }
+    }
+}
+
+impl std::fmt::Display for ResistancePreconditioner {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::SelfResistance(_) => write!(f, "self-resistance"),
+            Self::TwoLevel(t) => write!(f, "two-level ({} groups)", t.groups()),
+        }
+    }
+}
+
+impl Preconditioner for ResistancePreconditioner {
+    fn apply(&self, v: &[f64], z: &mut [f64]) {
+        match self {
+            Self::SelfResistance(d) => d.apply(v, z),
+            Self::TwoLevel(t) => t.apply(v, z),
+        }
+    }
+}
