@@ -348,7 +348,7 @@ mod tests {
     #[test]
     fn levels_nest() {
         let p = spheres();
-        let levels = hierarchy(&p, 8.0, 1.0, 10);
+        let levels = hierarchy(&p, 8.0, 0.25, 10);
         assert!(levels.len() >= 3, "{} levels", levels.len());
         assert!(levels.last().unwrap().len() <= 10);
         let mut below = p.len();
