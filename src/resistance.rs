@@ -17,40 +17,45 @@
 //! ‖F̃ − F‖ / ‖F‖ ≲ κ(A) (τ + ε_op),    κ(A) = σ_max(A) / σ_min(A).
 //! ```
 //!
-//! Both terms are amplified, but not alike, and the solve measures each:
+//! Both terms are amplified, but not alike, and the solve measures them:
 //!
 //! * **The residual** GMRES leaves lies mostly along the slow modes of `A`,
 //!   and where the two-level preconditioner scales the collective modes
 //!   down (they carry most of the force of a settling cloud), the forces'
 //!   relative error is larger than that of the preconditioned unknowns
 //!   which `κ(A)` bounds: on random clouds at volume fraction 10% it is
-//!   about 90 times the relative residual at 4000 spheres, 200 at 2·10⁴,
-//!   where `κ(A)` is 28 and 130. So, with `r` the residual of the forces
-//!   `F̃` GMRES returned, the solve solves the correction equation
-//!   `M̃ δ = r` to [`CORRECTION_TOLERANCE`] `c`, which gives the error
-//!   `δ ≈ F − F̃` to about that fraction, adds it to the forces (one step
-//!   of iterative refinement, Higham, *Accuracy and Stability of Numerical
-//!   Algorithms*, ch. 12), and takes `a = (‖δ‖ / ‖F̃‖) / (‖r‖ / ‖U‖)` as
-//!   the residual's amplification.
+//!   about 90 times the relative residual at 4000 spheres, 190 at 2·10⁴,
+//!   420 at 10⁵, where `κ(A)` is 28, 87 and 130.
 //! * **The operator's error** on the forces is measured on the operator's
 //!   own error: the tree of order `p + 2` ([`REFERENCE_ORDER_STEP`]),
 //!   whose error is several times smaller, gives `e = (M̃_p − M̃_{p+2}) F̃
-//!   ≈ (M̃_p − M) F̃`, and the correction `M̃ δ_e = e` the forces' error it
-//!   causes. The accuracy control bounds the operator's error by its
-//!   sampled error `ε_p` on the worst of the loads it checks (pseudo-random
-//!   ones: on the smooth loads of a resistance solve the error is far
-//!   smaller), so `b = (‖δ_e‖ / ‖F̃‖) / ε_p` is the forces' error per unit of
-//!   the accuracy asked of the tree (measured: about 1 at 4000 spheres).
-//!   Adding `δ_e` too refines the forces toward the solution of the
-//!   order-`p + 2` tree. `κ(A)`, which GMRES's Arnoldi process estimates
-//!   as it goes ([`crate::solver::GmresInfo::singular_values`]), is
-//!   reported beside them.
+//!   ≈ (M̃_p − M) F̃`. The accuracy control bounds the operator's error by
+//!   its sampled error `ε_p` on the worst of the loads it checks
+//!   (pseudo-random ones: on the smooth loads of a resistance solve the
+//!   error is far smaller).
 //!
-//! The error estimate of the refined forces is `c (‖δ‖ + ‖δ_e‖) / ‖F̃‖ +
-//! b ε_{p+2}`, `ε_{p+2}` the sampled error of the order-`p + 2` tree. The
-//! solve runs in stages. Each gives half the asked accuracy `ε` to each
-//! term for the amplifications known so far (the priors
-//! [`RESIDUAL_AMPLIFICATION_PRIOR`] and [`OPERATOR_AMPLIFICATION_PRIOR`]
+//! With `r = U − M̃_p F̃` the residual of the forces GMRES returned, `r + e`
+//! is what the forces leave of `U` under the finer operator, and the solve
+//! solves the correction equation `M̃ δ = r + e` to
+//! [`CORRECTION_TOLERANCE`] `c`, which gives the error `δ ≈ F − F̃` to
+//! about that fraction, and adds it to the forces (one step of iterative
+//! refinement, Higham, *Accuracy and Stability of Numerical Algorithms*,
+//! ch. 12, toward the solution of the order-`p + 2` tree; one correction
+//! for both parts, as the refinement is linear in its right-hand side:
+//! two, one each, cost twice the iterations for the same forces). It takes
+//! `a = (‖δ‖ / ‖F̃‖) / (‖r + e‖ / ‖U‖)` as the amplification of what GMRES
+//! and the tree leave, and `b = a (‖e‖ / ‖U‖) / ε_p` as the forces' error
+//! per unit of the accuracy asked of the tree, the tree's error being
+//! amplified as the rest (measured at 2·10⁴ spheres: 5.5, where its own
+//! correction solve gave 6.7). `κ(A)`, which GMRES's Arnoldi process
+//! estimates as it goes ([`crate::solver::GmresInfo::singular_values`]),
+//! is reported beside them.
+//!
+//! The error estimate of the refined forces is `c ‖δ‖ / ‖F̃‖ + b ε_{p+2}`,
+//! `ε_{p+2}` the sampled error of the order-`p + 2` tree. The solve runs in
+//! stages. Each gives half the asked accuracy `ε` to each term for the
+//! amplifications known so far (the priors
+//! [`residual_amplification_prior`] and [`OPERATOR_AMPLIFICATION_PRIOR`]
 //! for the first): `τ = ε / (2 a c)` and `ε_op = ε / (2b)`, raises the
 //! tree's order to meet `ε_op` (same cells and lists), continues GMRES from
 //! the forces of the stage before, refines and measures; it stops when the
@@ -65,10 +70,25 @@ use crate::solver::{self, GmresInfo, GmresParams, LinearOperator};
 use serde::Serialize;
 use std::time::Instant;
 
-/// The residual's amplification `a` the first stage assumes: about 90 at
-/// 4000 spheres and 200 at 2·10⁴ in random clouds at volume fraction 10%
-/// (module documentation).
+/// The residual's amplification `a` the first stage assumes at up to
+/// [`PRIOR_SIZE`] spheres; above, it grows as the square root of their
+/// number ([`residual_amplification_prior`]).
 pub const RESIDUAL_AMPLIFICATION_PRIOR: f64 = 100.0;
+
+/// The size of [`RESIDUAL_AMPLIFICATION_PRIOR`].
+pub const PRIOR_SIZE: f64 = 4000.0;
+
+/// The residual's amplification `a` the first stage assumes for `n`
+/// spheres: `100 √(n / 4000)`, at least 100. Measured in random clouds at
+/// volume fraction 10% (docs/PERFORMANCE_HISTORY.md, "The resistance
+/// preconditioner's coarse matrix; one correction"): 76–98 at 4000 spheres,
+/// 187 at 2·10⁴, 420 at 10⁵, growing like `N^0.47–0.5` as the slowest
+/// collective modes the coarse space leaves slow down; a prior below the
+/// measured value costs a second stage when the first one's estimate misses
+/// the asked accuracy, as it did at 10⁵ with the constant 100.
+pub fn residual_amplification_prior(n: usize) -> f64 {
+    RESIDUAL_AMPLIFICATION_PRIOR * (n as f64 / PRIOR_SIZE).sqrt().max(1.0)
+}
 
 /// The operator error's amplification `b` the first stage assumes (module
 /// documentation): measured about 1 in random clouds at volume fraction
@@ -243,8 +263,10 @@ pub fn solve_on_tree(
         |amplification: f64| (accuracy / (2.0 * amplification)).max(SMALLEST_SHARE);
     let residual_share =
         |amplification: f64| accuracy / (2.0 * amplification * CORRECTION_TOLERANCE);
-    let (mut assumed_operator, mut assumed_residual) =
-        (OPERATOR_AMPLIFICATION_PRIOR, RESIDUAL_AMPLIFICATION_PRIOR);
+    let (mut assumed_operator, mut assumed_residual) = (
+        OPERATOR_AMPLIFICATION_PRIOR,
+        residual_amplification_prior(p.len()),
+    );
     // GMRES multiplies arbitrary Krylov vectors: the control checks a
     // pseudo-random load as well as the velocities.
     let start = Instant::now();
@@ -297,29 +319,36 @@ pub fn solve_on_tree(
         // are exact).
         let f_norm = solver::norm(&loads);
         let relative = |x: f64| if f_norm > 0.0 { x / f_norm } else { 0.0 };
-        // The corrections need a tenth of their size: a cheaper tree does.
+        // One correction for both parts of the error (the refinement is
+        // linear in its right-hand side), which needs a tenth of its size: a
+        // cheaper tree does.
         let cheap = ladder.within(CORRECTION_OPERATOR_ACCURACY);
-        let delta = correct(cheap, &residual, &mut work)?;
-        let delta_operator = correct(cheap, &operator_error, &mut work)?;
-        let (delta_norm, delta_operator_norm) =
-            (solver::norm(&delta), solver::norm(&delta_operator));
-        let relative_residual = solver::norm(&residual) / u_norm;
-        if relative_residual > 0.0 {
-            residual_amplification =
-                residual_amplification.max(relative(delta_norm) / relative_residual);
+        let left: Vec<f64> = residual
+            .iter()
+            .zip(&operator_error)
+            .map(|(r, e)| r + e)
+            .collect();
+        let delta = correct(cheap, &left, &mut work)?;
+        let delta_norm = solver::norm(&delta);
+        let relative_left = solver::norm(&left) / u_norm;
+        if relative_left > 0.0 {
+            let amplification = relative(delta_norm) / relative_left;
+            residual_amplification = residual_amplification.max(amplification);
+            // Per unit of the control's sampled error, the accuracy it is
+            // asked: the operator's error amplified as what is left is.
+            let sampled = report
+                .estimated_error
+                .unwrap_or(share)
+                .max(f64::MIN_POSITIVE);
+            let operator_part = solver::norm(&operator_error) / u_norm;
+            operator_amplification =
+                operator_amplification.max(amplification * operator_part / sampled);
         }
-        // Per unit of the control's sampled error, the accuracy it is asked.
-        let sampled = report
-            .estimated_error
-            .unwrap_or(share)
-            .max(f64::MIN_POSITIVE);
-        operator_amplification =
-            operator_amplification.max(relative(delta_operator_norm) / sampled);
-        for ((f, d), e) in loads.iter_mut().zip(&delta).zip(&delta_operator) {
-            *f += d + e;
+        for (f, d) in loads.iter_mut().zip(&delta) {
+            *f += d;
         }
-        let error_estimate = CORRECTION_TOLERANCE * relative(delta_norm + delta_operator_norm)
-            + operator_amplification * reference_error;
+        let error_estimate =
+            CORRECTION_TOLERANCE * relative(delta_norm) + operator_amplification * reference_error;
         if error_estimate <= accuracy || stage == MAX_STAGES || share == SMALLEST_SHARE {
             return Ok(TreeSolve {
                 loads,
