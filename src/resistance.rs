@@ -143,11 +143,13 @@ pub struct ForceAccuracy {
     pub asked: f64,
     /// `κ(A)` estimated by the Arnoldi process over every stage.
     pub condition_estimate: f64,
-    /// The measured amplification `a` of the relative residual into the
-    /// forces' relative error (the largest of the stages).
+    /// The measured amplification `a` of what GMRES's residual and the
+    /// tree's error leave of the velocities (relative) into the forces'
+    /// relative error (the largest of the stages).
     pub amplification: f64,
-    /// The measured forces' error `b` per unit of the tree's sampled error
-    /// (the largest of the stages).
+    /// The forces' error `b` per unit of the tree's sampled error, the
+    /// tree's share of what is left amplified by `a` (the largest of the
+    /// stages).
     pub operator_amplification: f64,
     /// The GMRES tolerance (relative residual) of the last stage.
     pub tolerance: f64,

@@ -913,8 +913,9 @@ fn accuracy_section(
          collective modes: about a hundred times for a 10% cloud of a few \
          thousand spheres). `accuracy` is therefore the forces' relative error \
          (src/resistance.rs): the solve measures both amplifications as it goes \
-         (`a` of the residual, `b` of the tree's sampled error, each by a \
-         correction solve, which then refines the forces), chooses from them \
+         (`a` of what GMRES's residual and the tree's error leave, `b` of the \
+         tree's sampled error, by one correction solve, which then refines the \
+         forces), chooses from them \
          the GMRES tolerance and the tree's accuracy, and stops when its \
          estimate of the error is within the asked accuracy; κ is the Arnoldi \
          estimate of the preconditioned operator's condition number. Forces of \
@@ -965,7 +966,7 @@ fn accuracy_section(
         &table,
     );
     r.text(&format!(
-        "(LU: {} s.) The iterations include the two correction solves.",
+        "(LU: {} s.) The iterations include the correction solve.",
         secs(lu_seconds)
     ));
 
