@@ -88,29 +88,17 @@ pub(super) fn hierarchy(
     max_groups: usize,
 ) -> Vec<Groups> {
     let n = p.len();
-    let pad = p.max_radius();
-    let lo = [&p.x, &p.y, &p.z].map(|c| c.iter().copied().fold(f64::INFINITY, f64::min) - pad);
-    let hi = [&p.x, &p.y, &p.z].map(|c| c.iter().copied().fold(f64::NEG_INFINITY, f64::max) + pad);
-    let volume: f64 = (0..3).map(|k| hi[k] - lo[k]).product();
-    let cell = |side: f64| -> Vec<[i64; 3]> {
-        (0..n)
-            .map(|k| {
-                let c = [p.x[k], p.y[k], p.z[k]];
-                [0, 1, 2].map(|d| ((c[d] - lo[d]) / side).floor() as i64)
-            })
-            .collect()
-    };
-    let mut side = (volume * spheres_per_group / n as f64).cbrt();
+    let grid = Grid::of(p);
+    let mut side = grid.side(spheres_per_group);
     loop {
-        let count = group_by_key(&cell(side)).1.len();
+        let count = group_by_key(&grid.cells(side)).1.len();
         if count <= max_groups.max(1) {
             break;
         }
         side *= 1.05 * (count as f64 / max_groups as f64).cbrt();
     }
-    let leaf = (volume * spheres_per_cell / n as f64).cbrt();
-    let halvings = (side / leaf).log2().floor().max(0.0) as i32;
-    let mut keys = cell(side / 2f64.powi(halvings));
+    let halvings = (side / grid.side(spheres_per_cell)).log2().floor().max(0.0) as i32;
+    let mut keys = grid.cells(side / 2f64.powi(halvings));
     let mut of_sphere: Vec<usize> = (0..n).collect();
     let mut levels = Vec::new();
     for level in 0..=halvings {
@@ -158,6 +146,48 @@ pub(super) fn of_spheres(top: Groups, below: &[Groups]) -> Groups {
         of_member: of_sphere,
         members,
         moments: top.moments,
+    }
+}
+
+/// Cubic cells over the bounding box of the spheres' centres, padded by
+/// the largest radius.
+pub(super) struct Grid<'a> {
+    p: &'a Particles,
+    lo: [f64; 3],
+    volume: f64,
+}
+
+impl<'a> Grid<'a> {
+    pub fn of(p: &'a Particles) -> Self {
+        let pad = p.max_radius();
+        let lo = [&p.x, &p.y, &p.z].map(|c| c.iter().copied().fold(f64::INFINITY, f64::min) - pad);
+        let hi =
+            [&p.x, &p.y, &p.z].map(|c| c.iter().copied().fold(f64::NEG_INFINITY, f64::max) + pad);
+        let volume = (0..3).map(|k| hi[k] - lo[k]).product();
+        Self { p, lo, volume }
+    }
+
+    /// The side of cells that hold `spheres` spheres on average.
+    fn side(&self, spheres: f64) -> f64 {
+        (self.volume * spheres / self.p.len() as f64).cbrt()
+    }
+
+    /// The cell of every sphere, for cells of side `side`.
+    fn cells(&self, side: f64) -> Vec<[i64; 3]> {
+        let p = self.p;
+        (0..p.len())
+            .map(|k| {
+                let c = [p.x[k], p.y[k], p.z[k]];
+                [0, 1, 2].map(|d| ((c[d] - self.lo[d]) / side).floor() as i64)
+            })
+            .collect()
+    }
+
+    /// The spheres grouped by the non-empty cells that hold `spheres`
+    /// spheres on average: each sphere's group, and the number of groups.
+    pub fn groups(&self, spheres: f64) -> (Vec<usize>, usize) {
+        let (group, keys) = group_by_key(&self.cells(self.side(spheres)));
+        (group, keys.len())
     }
 }
 

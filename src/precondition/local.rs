@@ -1,7 +1,8 @@
 //! The fine level of the resistance preconditioner: the exact inverse
 //! mobility of small blocks of neighbouring spheres (block Jacobi).
 
-use super::{grid_groups, self_resistance};
+use super::coarse::Grid;
+use super::self_resistance;
 use crate::operator::{Blocks, DenseMobility};
 use crate::particles::Particles;
 use crate::solver::{Diagonal, Preconditioner};
@@ -29,7 +30,7 @@ pub(super) struct LocalBlocks {
 
 impl LocalBlocks {
     pub(super) fn new(p: &Particles, blocks: Blocks, spheres_per_block: f64) -> Self {
-        let (block, count) = grid_groups(p, spheres_per_block, usize::MAX);
+        let (block, count) = Grid::of(p).groups(spheres_per_block);
         let mut members: Vec<Vec<usize>> = vec![Vec::new(); count];
         for (k, &b) in block.iter().enumerate() {
             members[b].push(k);

@@ -45,7 +45,6 @@ use faer::{Mat, Side};
 use local::LocalBlocks;
 use nalgebra::Matrix3;
 use rayon::prelude::*;
-use std::collections::HashMap;
 
 /// The inverse of the self mobility's diagonal as a diagonal right
 /// preconditioner: `a` and `4a³/3` in unbounded fluid, the inverse of the
@@ -97,7 +96,7 @@ pub struct CoarseParams {
     pub spheres_per_group: f64,
     /// Most groups, which bounds the coarse factorisation at (3 × groups)³/3
     /// flops and `E` at (3 × groups)² doubles. Default 1200 (a 3600² matrix,
-    /// 100 MiB, factorised in about 0.3 s with 2 threads): measured at
+    /// 100 MiB, factorised in 0.3–0.6 s with 2 threads): measured at
     /// 2·10⁴ spheres, φ = 10%, forces to 1e-3 on the tree, 600 groups took
     /// 33 GMRES iterations and 1200 took 25.
     pub max_groups: usize,
@@ -195,6 +194,16 @@ impl Factors {
             Err(_) => Self::Lu(e.partial_piv_lu()),
         }
     }
+
+    /// `E⁻¹ b`.
+    fn solve(&self, b: &[f64]) -> Vec<f64> {
+        let mut x = Mat::from_fn(b.len(), 1, |i, _| b[i]);
+        match self {
+            Self::Cholesky(f) => f.solve_in_place(x.as_mut()),
+            Self::Lu(f) => f.solve_in_place(x.as_mut()),
+        }
+        (0..b.len()).map(|i| x[(i, 0)]).collect()
+    }
 }
 
 /// `Zᵀ v`: the sums of the 3-vectors of `v` over the members of every one
@@ -231,34 +240,6 @@ fn prolong_add(c: &[f64], group: &[usize], y: &mut [f64]) {
     }
 }
 
-/// Groups spheres by the cells of a uniform grid whose cell volume holds
-/// about `spheres_per_group` spheres on average, coarsened until there are at
-/// most `max_groups` non-empty cells. Returns each sphere's group and the
-/// number of groups.
-fn grid_groups(p: &Particles, spheres_per_group: f64, max_groups: usize) -> (Vec<usize>, usize) {
-    let n = p.len();
-    let pad = p.max_radius();
-    let lo = [&p.x, &p.y, &p.z].map(|c| c.iter().copied().fold(f64::INFINITY, f64::min) - pad);
-    let hi = [&p.x, &p.y, &p.z].map(|c| c.iter().copied().fold(f64::NEG_INFINITY, f64::max) + pad);
-    let volume: f64 = (0..3).map(|k| hi[k] - lo[k]).product();
-    let mut side = (volume * spheres_per_group / n as f64).cbrt();
-    loop {
-        let mut index: HashMap<[i64; 3], usize> = HashMap::new();
-        let group: Vec<usize> = (0..n)
-            .map(|k| {
-                let c = [p.x[k], p.y[k], p.z[k]];
-                let key = [0, 1, 2].map(|d| ((c[d] - lo[d]) / side).floor() as i64);
-                let next = index.len();
-                *index.entry(key).or_insert(next)
-            })
-            .collect();
-        if index.len() <= max_groups.max(1) {
-            return (group, index.len());
-        }
-        side *= (index.len() as f64 / max_groups as f64).cbrt() * 1.05;
-    }
-}
-
 impl Preconditioner for TwoLevel {
     fn apply(&self, v: &[f64], z: &mut [f64]) {
         // z = B⁻¹ (v − Π v) + Z E⁻¹ Zᵀ v, Π acting on the force rows.
@@ -267,12 +248,7 @@ impl Preconditioner for TwoLevel {
         let mut fine = remove_means(forces, &sums, &self.groups);
         fine.extend_from_slice(&v[3 * self.n..]);
         self.local.apply(&fine, z);
-        let mut coarse = Mat::from_fn(sums.len(), 1, |i, _| sums[i]);
-        match &self.coarse {
-            Factors::Cholesky(f) => f.solve_in_place(coarse.as_mut()),
-            Factors::Lu(f) => f.solve_in_place(coarse.as_mut()),
-        }
-        let coarse: Vec<f64> = (0..sums.len()).map(|i| coarse[(i, 0)]).collect();
+        let coarse = self.coarse.solve(&sums);
         prolong_add(&coarse, &self.groups.of_member, &mut z[..3 * self.n]);
     }
 }
@@ -315,6 +291,28 @@ impl Preconditioner for ResistancePreconditioner {
         match self {
             Self::SelfResistance(d) => d.apply(v, z),
             Self::TwoLevel(t) => t.apply(v, z),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A positive definite matrix takes Cholesky's factors, a symmetric
+    /// indefinite one (what expanded far blocks could in principle make of
+    /// `E`) LU's, and both solve their system to rounding.
+    #[test]
+    fn coarse_factors_solve_definite_and_indefinite_matrices() {
+        for (diagonal, cholesky) in [(4.0, true), (-1.0, false)] {
+            let e = Mat::from_fn(3, 3, |r, c| if r == c { diagonal } else { 1.0 });
+            let factors = Factors::new(e.clone());
+            assert_eq!(matches!(factors, Factors::Cholesky(_)), cholesky);
+            let x = factors.solve(&[1.0, 2.0, 3.0]);
+            for r in 0..3 {
+                let row: f64 = (0..3).map(|c| e[(r, c)] * x[c]).sum();
+                assert!((row - (r + 1) as f64).abs() < 1e-13, "{row}");
+            }
         }
     }
 }
