@@ -307,29 +307,27 @@ pub fn solve_on_tree(
         if let Some(s) = info.singular_values {
             arnoldi = arnoldi.max(s.condition());
         }
-        // r = U − M̃_p F̃ and e = (M̃_p − M̃_{p+2}) F̃, and their corrections.
+        // What the forces leave of U under the finer tree, r + e, and the
+        // tree's part of it, e = (M̃_p − M̃_{p+2}) F̃.
         let residual = solver::residual(&tree, &loads, velocities);
         let finer = tree.with_order(tree.params().order.saturating_add(REFERENCE_ORDER_STEP));
         let reference_error = control.sampled_error(&finer);
-        let reference = solver::residual(&finer, &loads, velocities);
-        let operator_error: Vec<f64> = reference
-            .iter()
-            .zip(&residual)
-            .map(|(h, l)| h - l)
-            .collect();
+        let left = solver::residual(&finer, &loads, velocities);
+        let operator_error = solver::norm(
+            &left
+                .iter()
+                .zip(&residual)
+                .map(|(h, l)| h - l)
+                .collect::<Vec<_>>(),
+        );
         // Sizes relative to the forces (zero forces, from zero velocities,
         // are exact).
         let f_norm = solver::norm(&loads);
         let relative = |x: f64| if f_norm > 0.0 { x / f_norm } else { 0.0 };
-        // One correction for both parts of the error (the refinement is
-        // linear in its right-hand side), which needs a tenth of its size: a
-        // cheaper tree does.
+        // One correction for both parts (the refinement is linear in its
+        // right-hand side), which needs a tenth of its size: a cheaper tree
+        // does.
         let cheap = ladder.within(CORRECTION_OPERATOR_ACCURACY);
-        let left: Vec<f64> = residual
-            .iter()
-            .zip(&operator_error)
-            .map(|(r, e)| r + e)
-            .collect();
         let delta = correct(cheap, &left, &mut work)?;
         let delta_norm = solver::norm(&delta);
         let relative_left = solver::norm(&left) / u_norm;
@@ -342,7 +340,7 @@ pub fn solve_on_tree(
                 .estimated_error
                 .unwrap_or(share)
                 .max(f64::MIN_POSITIVE);
-            let operator_part = solver::norm(&operator_error) / u_norm;
+            let operator_part = operator_error / u_norm;
             operator_amplification =
                 operator_amplification.max(amplification * operator_part / sampled);
         }
