@@ -25,7 +25,9 @@
 //!   relative error is larger than that of the preconditioned unknowns
 //!   which `κ(A)` bounds: on random clouds at volume fraction 10% it is
 //!   about 90 times the relative residual at 4000 spheres, 190 at 2·10⁴,
-//!   420 at 10⁵, where `κ(A)` is 28, 87 and 130.
+//!   420 at 10⁵, where `κ(A)` is 22–28, 87 and 640 (docs/PERFORMANCE.md
+//!   and docs/PERFORMANCE_HISTORY.md, "The resistance preconditioner's
+//!   coarse matrix; one correction").
 //! * **The operator's error** on the forces is measured on the operator's
 //!   own error: the tree of order `p + 2` ([`REFERENCE_ORDER_STEP`]),
 //!   whose error is several times smaller, gives `e = (M̃_p − M̃_{p+2}) F̃

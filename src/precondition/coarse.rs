@@ -13,6 +13,8 @@
 //! `ρ` the largest distance of a sphere's surface from it), the sum is
 //! expanded about the centroids (below); otherwise it is the sum over their
 //! members' pairs, recursively down to the spheres, where it is exact.
+//! `E_ba = E_ab`, each block symmetric: `M^tt_ji = M^tt_ij`, symmetric, and
+//! the expansion below is even in `d` and symmetric in the two groups.
 //!
 //! # The expansion
 //!
@@ -80,13 +82,14 @@ struct Moments {
 /// the spheres' bounding box), coarsened until there are at most
 /// `max_groups` of them; below it, levels of cells of half the side, down to
 /// cells that hold about `spheres_per_cell` spheres: these only serve to sum
-/// the last level's Galerkin blocks.
+/// the last level's Galerkin blocks. Returns the levels and the last level's
+/// group of every sphere.
 pub(super) fn hierarchy(
     p: &Particles,
     spheres_per_group: f64,
     spheres_per_cell: f64,
     max_groups: usize,
-) -> Vec<Groups> {
+) -> (Vec<Groups>, Vec<usize>) {
     let n = p.len();
     let grid = Grid::of(p);
     let mut side = grid.side(spheres_per_group);
@@ -123,21 +126,12 @@ pub(super) fn hierarchy(
                 .collect();
         }
     }
-    levels
+    (levels, of_sphere)
 }
 
-/// The groups of the last level `top` with the spheres for members, the
-/// levels below it being `below`.
-pub(super) fn of_spheres(top: Groups, below: &[Groups]) -> Groups {
-    let mut of_sphere: Vec<usize> = (0..below
-        .first()
-        .map_or(top.of_member.len(), |l| l.of_member.len()))
-        .collect();
-    for level in below.iter().chain(std::iter::once(&top)) {
-        for g in &mut of_sphere {
-            *g = level.of_member[*g];
-        }
-    }
+/// The groups of the last level `top` with the spheres for members,
+/// `of_sphere` the group of every sphere.
+pub(super) fn of_spheres(top: Groups, of_sphere: Vec<usize>) -> Groups {
     let mut members = vec![Vec::new(); top.len()];
     for (k, &g) in of_sphere.iter().enumerate() {
         members[g].push(k);
@@ -378,7 +372,7 @@ mod tests {
     #[test]
     fn levels_nest() {
         let p = spheres();
-        let levels = hierarchy(&p, 8.0, 0.25, 10);
+        let (levels, _) = hierarchy(&p, 8.0, 0.25, 10);
         assert!(levels.len() >= 3, "{} levels", levels.len());
         assert!(levels.last().unwrap().len() <= 10);
         let mut below = p.len();
@@ -406,7 +400,7 @@ mod tests {
     #[test]
     fn unexpanded_sums_are_the_pair_by_pair_sums() {
         let p = spheres();
-        let levels = hierarchy(&p, 8.0, 1.0, 12);
+        let (levels, _) = hierarchy(&p, 8.0, 1.0, 12);
         let exact = pair_by_pair(&p, &levels);
         let sums = GroupSums::new(&p, &levels, f64::INFINITY);
         let error = relative_difference(&levels, &sums, &exact);
@@ -452,7 +446,7 @@ mod tests {
         assert!(errors[0] < 1e-2, "{errors:?}");
 
         let p = spheres();
-        let levels = hierarchy(&p, 8.0, 1.0, 12);
+        let (levels, _) = hierarchy(&p, 8.0, 1.0, 12);
         let exact = pair_by_pair(&p, &levels);
         let error = relative_difference(&levels, &GroupSums::new(&p, &levels, 1.0), &exact);
         assert!(error < 1e-2, "{error:e}");

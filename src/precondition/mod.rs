@@ -147,7 +147,7 @@ pub struct TwoLevel {
 impl TwoLevel {
     /// The two-level preconditioner of the spheres `p`.
     pub fn new(p: &Particles, blocks: Blocks, params: &CoarseParams) -> Self {
-        let mut levels = coarse::hierarchy(
+        let (mut levels, of_sphere) = coarse::hierarchy(
             p,
             params.spheres_per_group,
             params.spheres_per_cell,
@@ -156,14 +156,21 @@ impl TwoLevel {
         let sums = GroupSums::new(p, &levels, params.separation);
         let top = levels.len() - 1;
         let count = levels[top].len();
+        // E_ba = E_ab (module documentation of `coarse`): the blocks of
+        // the lower triangle, mirrored.
         let rows: Vec<Vec<Matrix3<f64>>> = (0..count)
             .into_par_iter()
-            .map(|a| (0..count).map(|b| sums.block(top, a, b)).collect())
+            .map(|a| (0..=a).map(|b| sums.block(top, a, b)).collect())
             .collect();
         let coarse = Factors::new(Mat::from_fn(3 * count, 3 * count, |r, c| {
-            rows[r / 3][c / 3][(r % 3, c % 3)]
+            let (a, b) = (r / 3, c / 3);
+            if b <= a {
+                rows[a][b][(r % 3, c % 3)]
+            } else {
+                rows[b][a][(c % 3, r % 3)]
+            }
         }));
-        let groups = coarse::of_spheres(levels.pop().expect("one level at least"), &levels);
+        let groups = coarse::of_spheres(levels.pop().expect("one level at least"), of_sphere);
         Self {
             local: LocalBlocks::new(p, blocks, params.spheres_per_block),
             n: p.len(),
