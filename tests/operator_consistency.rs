@@ -60,6 +60,23 @@ fn sizes_that_do_not_fill_the_last_vector_block() {
     }
 }
 
+/// The direct sum evaluates each far pair once for both directions, in
+/// tiles of two strips of 128 spheres (src/operator/mutual.rs): one strip
+/// alone, full or not, two with the second part-filled, and odd and even
+/// counts of strips (an odd count leaves one strip out of each round) all
+/// give the dense product.
+#[test]
+fn every_count_of_strips_gives_the_dense_product() {
+    for n in [100, 128, 129, 300, 385, 520] {
+        let p = common::random_spheres(n as u64, n, 0.5, 1.5, 4.0 * (n as f64).cbrt());
+        for blocks in [Blocks::Translation, Blocks::TranslationRotation] {
+            let (direct, dense) = products(&p, blocks, 8);
+            let diff = common::relative_difference(&direct, &dense);
+            assert!(diff < DENSE_AGREEMENT, "n = {n}, {blocks:?}: {diff}");
+        }
+    }
+}
+
 fn product_with_threads(op: &DirectMobility, x: &[f64], threads: usize) -> Vec<f64> {
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)

@@ -1,26 +1,30 @@
 //! The matrix-free direct sum: `U_i = Σ_j M_ij F_j` evaluated pair by pair,
-//! in parallel over targets, from the blocks of [`crate::kernel`].
+//! in parallel, from the blocks of [`crate::kernel`].
 //!
 //! Sources are packed in blocks of [`WIDTH`] (an array of structures of
 //! arrays) and the kernel's far form, as applied to the offset
 //! ([`kernel::far_for_offset`]), is evaluated on a whole block at once
 //! with explicit SIMD ([`crate::simd`]): AVX-512 or AVX2 + FMA where the
-//! processor has them (chosen at run time, [`Path`]),
+//! processor has them (chosen at run time, [`crate::simd::Path`]),
 //! portable code elsewhere. The common pair (apart, `r ≥ a_i + a_j`) runs
-//! branch-free with one inverse square root; pairs that overlap (listed
-//! once, when the operator is built) are masked out of the vector loop and
-//! added afterwards with the exact overlap forms ([`kernel::pair`]). Each
+//! branch-free with one inverse square root, evaluated once for both
+//! directions ([`mutual`]); pairs that overlap (listed once, when the
+//! operator is built) are masked out of the vector loop and added
+//! afterwards with the exact overlap forms ([`kernel::pair`]). Each
 //! target's sum runs in the same order whatever the number of threads, so
 //! results do not depend on it (they differ in the last bits between the
-//! vector paths, by at most 1e-14 relative: `tests/simd_paths.rs`).
+//! vector paths, by at most 1e-14 relative: `tests/simd_paths.rs`). Under
+//! `mpirun` each rank sums its own targets over every source, one way.
 
+use super::mutual::{self, StripSums};
 use super::wall_sum::{WallSources, WallTarget, accumulate_wall};
 use super::{Blocks, Mobility};
+use crate::kernel::rpy::OffsetCoefficients;
 use crate::kernel::{self, far_for_offset};
 use crate::neighbors::OverlapLists;
 use crate::particles::Particles;
 use crate::ranks::{self, Collective, Shares};
-use crate::simd::{Path, Portable, Real, Vector, WIDTH};
+use crate::simd::{Real, Vector, WIDTH, dispatched};
 use crate::solver::LinearOperator;
 use rayon::prelude::*;
 use std::ops::Range;
@@ -87,8 +91,9 @@ pub struct DirectMobility {
     /// Above a floor, the sources of its image terms.
     wall: Option<Box<WallSources>>,
     /// Forces and torques repacked from the input vector on every product,
-    /// kept here so that a product allocates nothing.
-    loads: Mutex<Vec<LoadBlock>>,
+    /// and the far sums of each strip of spheres ([`mutual`]), kept here so
+    /// that a product allocates nothing.
+    scratch: Mutex<Box<Scratch>>,
     /// Under `mpirun`, the targets of each rank, cut at the first shared
     /// product ([`crate::ranks`]).
     shares: Mutex<Option<Shares>>,
@@ -121,7 +126,10 @@ impl DirectMobility {
             sources,
             overlaps: OverlapLists::new(particles),
             wall: WallSources::new(particles),
-            loads: Mutex::new(vec![LoadBlock::default(); n_blocks]),
+            scratch: Mutex::new(Box::new(Scratch {
+                loads: vec![LoadBlock::default(); n_blocks],
+                strips: StripSums::for_blocks(n_blocks),
+            })),
             shares: Mutex::new(None),
         }
     }
@@ -142,21 +150,17 @@ impl DirectMobility {
     }
 }
 
-/// The velocity (and angular velocity) of one target.
-#[derive(Clone, Copy, Default)]
-struct TargetSums {
-    u: [f64; 3],
-    w: [f64; 3],
+/// A product's working memory.
+struct Scratch {
+    loads: Vec<LoadBlock>,
+    strips: Vec<StripSums>,
 }
 
-/// `a × b`, lane by lane.
-#[inline(always)]
-fn cross<V: Real>(a: [V; 3], b: [V; 3]) -> [V; 3] {
-    [
-        a[1].mul_add(b[2], -(a[2] * b[1])),
-        a[2].mul_add(b[0], -(a[0] * b[2])),
-        a[0].mul_add(b[1], -(a[1] * b[0])),
-    ]
+/// The velocity (and angular velocity) of one target.
+#[derive(Clone, Copy, Default)]
+pub(super) struct TargetSums {
+    pub(super) u: [f64; 3],
+    pub(super) w: [f64; 3],
 }
 
 #[inline(always)]
@@ -257,39 +261,92 @@ pub(super) fn accumulate_each<V: Vector, const ROTATION: bool, const L: usize>(
     assert!(loads.iter().all(|l| l.len() >= sources.len()));
     let mut sums = acc.each_ref().map(|a| (a.u, a.w));
     for (b, s) in sources.iter().enumerate() {
-        let xi = target.x;
-        let d = [
-            xi[0] - V::load(&s.x),
-            xi[1] - V::load(&s.y),
-            xi[2] - V::load(&s.z),
-        ];
-        let r2 = dot(d, d);
-        let contact = target.a + V::load(&s.radius);
-        let inv_r = r2.inv_sqrt().keep_where_ge(r2, contact * contact);
-        let c = far_for_offset(inv_r, target.a2 + V::load(&s.radius2));
+        let pairs = far_pairs(target, s);
         for ((u, w), loads) in sums.iter_mut().zip(&loads) {
             let load = &loads[b];
             let f = load.f.each_ref().map(V::load);
-            let rf = dot(d, f) * c.tt_offset;
-            for k in 0..3 {
-                u[k] = c.tt_iso.mul_add(f[k], rf.mul_add(d[k], u[k]));
-            }
-            if ROTATION {
-                let t = load.t.each_ref().map(V::load);
-                let (txr, fxr) = (cross(t, d), cross(f, d));
-                let rt = dot(d, t) * c.rr_offset;
-                for k in 0..3 {
-                    u[k] = c.cross_offset.mul_add(txr[k], u[k]);
-                    w[k] = w[k]
-                        + c.cross_offset
-                            .mul_add(fxr[k], c.rr_iso.mul_add(t[k], rt * d[k]));
-                }
-            }
+            let t = ROTATION.then(|| load.t.each_ref().map(V::load));
+            add_far::<V, ROTATION, false>(&pairs, f, t, u, w);
         }
     }
     for (a, (u, w)) in acc.into_iter().zip(sums) {
         a.u = u;
         a.w = w;
+    }
+}
+
+/// A block of pairs as the far form applies them: the offsets
+/// `d = x_i − x_j`, the far blocks ([`kernel::far_for_offset`]) and the
+/// couplings' offset `g = cross_offset · d`.
+#[derive(Clone, Copy)]
+pub(super) struct FarPairs<V> {
+    pub(super) d: [V; 3],
+    pub(super) c: OffsetCoefficients<V>,
+    pub(super) g: [V; 3],
+}
+
+/// The pairs of a target and a block of sources, all blocks zero where the
+/// pair overlaps (`r < a_i + a_j`) or is the target itself (`r = 0`).
+#[inline(always)]
+pub(super) fn far_pairs<V: Vector>(target: &Target<V>, s: &SourceBlock) -> FarPairs<V> {
+    let xi = target.x;
+    let d = [
+        xi[0] - V::load(&s.x),
+        xi[1] - V::load(&s.y),
+        xi[2] - V::load(&s.z),
+    ];
+    let r2 = dot(d, d);
+    let contact = target.a + V::load(&s.radius);
+    let inv_r = r2.inv_sqrt().keep_where_ge(r2, contact * contact);
+    let c = far_for_offset(inv_r, target.a2 + V::load(&s.radius2));
+    FarPairs {
+        d,
+        c,
+        g: d.map(|x| c.cross_offset * x),
+    }
+}
+
+/// `out += a × b`, lane by lane.
+#[inline(always)]
+fn add_cross<V: Real>(a: [V; 3], b: [V; 3], out: &mut [V; 3]) {
+    for (k, o) in out.iter_mut().enumerate() {
+        let (p, q) = ((k + 1) % 3, (k + 2) % 3);
+        *o = (-a[q]).mul_add(b[p], a[p].mul_add(b[q], *o));
+    }
+}
+
+/// Adds the far blocks of `pairs` applied to the force `f` (and the torque
+/// `t`, with rotation) to the velocity `u` and angular velocity `w`:
+/// `u += tt_iso f + tt_offset (d·f) d + t × g`,
+/// `w += f × g + rr_iso t + rr_offset (d·t) d` (docs/MODEL.md §3;
+/// `cross_offset (t × d) = t × g`). `REVERSED` applies the blocks of the
+/// other direction, source from target: `d → −d`, which only the
+/// couplings see (the other terms are even in `d`).
+#[inline(always)]
+pub(super) fn add_far<V: Real, const ROTATION: bool, const REVERSED: bool>(
+    pairs: &FarPairs<V>,
+    f: [V; 3],
+    t: Option<[V; 3]>,
+    u: &mut [V; 3],
+    w: &mut [V; 3],
+) {
+    let FarPairs { d, c, g } = pairs;
+    let rf = dot(*d, f) * c.tt_offset;
+    for k in 0..3 {
+        u[k] = c.tt_iso.mul_add(f[k], rf.mul_add(d[k], u[k]));
+    }
+    if let (true, Some(t)) = (ROTATION, t) {
+        if REVERSED {
+            add_cross(*g, t, u);
+            add_cross(*g, f, w);
+        } else {
+            add_cross(t, *g, u);
+            add_cross(f, *g, w);
+        }
+        let rt = dot(*d, t) * c.rr_offset;
+        for k in 0..3 {
+            w[k] = rt.mul_add(d[k], c.rr_iso.mul_add(t[k], w[k]));
+        }
     }
 }
 
@@ -325,18 +382,22 @@ fn add_overlapping<const ROTATION: bool>(
 
 /// Targets `first..`, one per three entries of `u` (and of `w` with
 /// rotation), at most [`TARGETS_PER_TASK`], each written into its own output
-/// rows: far sums, overlap corrections, self term.
+/// rows: far sums (`far`, one per target, if [`mutual::far_sums`] has them,
+/// else summed here over every source), the floor's terms, overlap
+/// corrections, self term.
 ///
-/// The far sums run over the sources in runs of [`SOURCES_PER_RUN`] blocks,
-/// each run reused by every target of the task while it sits in the L1 cache
-/// (a whole cloud's sources do not fit in cache from 10⁴ spheres on). Every
-/// lane still adds its sources in order, so the tiling changes no result.
+/// Summed here, the far sums run over the sources in runs of
+/// [`SOURCES_PER_RUN`] blocks, each run reused by every target of the task
+/// while it sits in the L1 cache (a whole cloud's sources do not fit in
+/// cache from 10⁴ spheres on). Every lane still adds its sources in order,
+/// so the tiling changes no result.
 #[inline(always)]
 fn targets<V: Vector, const ROTATION: bool>(
     op: &DirectMobility,
     loads: &[LoadBlock],
     input: &[f64],
     first: usize,
+    far: Option<&[TargetSums]>,
     u: &mut [f64],
     w: &mut [f64],
 ) {
@@ -350,7 +411,14 @@ fn targets<V: Vector, const ROTATION: bool>(
         let i = first + k;
         *t = Target::at([p.x[i], p.y[i], p.z[i]], p.radius[i]);
     }
-    accumulate_in_runs::<V, ROTATION, 1>(&op.sources, [loads], &tgt[..count], [&mut acc[..count]]);
+    if far.is_none() {
+        accumulate_in_runs::<V, ROTATION, 1>(
+            &op.sources,
+            [loads],
+            &tgt[..count],
+            [&mut acc[..count]],
+        );
+    }
     if let Some(wall) = &op.wall {
         for (k, a) in acc.iter_mut().enumerate().take(count) {
             let target = WallTarget::of(p, first + k, wall.heights[first + k]);
@@ -359,7 +427,13 @@ fn targets<V: Vector, const ROTATION: bool>(
     }
     for (k, (u_i, a)) in u.chunks_exact_mut(3).zip(&acc).enumerate() {
         let i = first + k;
-        let (far_u, far_w) = a.sums();
+        let (mut far_u, mut far_w) = a.sums();
+        if let Some(far) = far {
+            for c in 0..3 {
+                far_u[c] += far[k].u[c];
+                far_w[c] += far[k].w[c];
+            }
+        }
         let mut sums = TargetSums { u: far_u, w: far_w };
         add_overlapping::<ROTATION>(op, input, i, &mut sums);
         let radius = p.radius[i];
@@ -383,54 +457,32 @@ fn targets<V: Vector, const ROTATION: bool>(
     }
 }
 
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
-fn targets_avx2<const ROTATION: bool>(
-    op: &DirectMobility,
-    loads: &[LoadBlock],
-    input: &[f64],
-    first: usize,
-    u: &mut [f64],
-    w: &mut [f64],
-) {
-    targets::<crate::simd::Avx2, ROTATION>(op, loads, input, first, u, w)
+dispatched! {
+    /// [`targets`] with the vector type of this process ([`Path::current`]).
+    fn targets_dispatch => targets_with(op: &DirectMobility, loads: &[LoadBlock], input: &[f64], first: usize, far: Option<&[TargetSums]>, u: &mut [f64], w: &mut [f64]) -> ()
 }
 
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma,avx512f")]
-fn targets_avx512<const ROTATION: bool>(
+#[inline(always)]
+fn targets_with<V: Vector>(
     op: &DirectMobility,
     loads: &[LoadBlock],
     input: &[f64],
     first: usize,
+    far: Option<&[TargetSums]>,
     u: &mut [f64],
     w: &mut [f64],
 ) {
-    targets::<crate::simd::Avx512, ROTATION>(op, loads, input, first, u, w)
-}
-
-/// Runs [`targets`] with the vector type of this process ([`Path::current`]).
-fn targets_dispatch<const ROTATION: bool>(
-    op: &DirectMobility,
-    loads: &[LoadBlock],
-    input: &[f64],
-    first: usize,
-    u: &mut [f64],
-    w: &mut [f64],
-) {
-    match Path::current() {
-        // SAFETY: `Path::current` names only a path the processor supports.
-        #[cfg(target_arch = "x86_64")]
-        Path::Avx512 => unsafe { targets_avx512::<ROTATION>(op, loads, input, first, u, w) },
-        #[cfg(target_arch = "x86_64")]
-        Path::Avx2 => unsafe { targets_avx2::<ROTATION>(op, loads, input, first, u, w) },
-        _ => targets::<Portable, ROTATION>(op, loads, input, first, u, w),
+    if op.blocks.rotation() {
+        targets::<V, true>(op, loads, input, first, far, u, w)
+    } else {
+        targets::<V, false>(op, loads, input, first, far, u, w)
     }
 }
 
 impl DirectMobility {
     /// The velocities of targets `targets` into `u` (3 per target) and,
-    /// with rotation, their angular velocities into `w`, in parallel.
+    /// with rotation, their angular velocities into `w`, in parallel, each
+    /// target's far sum over every source.
     fn apply_to(
         &self,
         input: &[f64],
@@ -445,14 +497,54 @@ impl DirectMobility {
             u.par_chunks_mut(chunk)
                 .zip(w.par_chunks_mut(chunk))
                 .enumerate()
-                .for_each(|(c, (u, w))| {
-                    targets_dispatch::<true>(self, loads, input, first(c), u, w)
-                });
+                .for_each(|(c, (u, w))| targets_dispatch(self, loads, input, first(c), None, u, w));
         } else {
             u.par_chunks_mut(chunk).enumerate().for_each(|(c, u)| {
-                targets_dispatch::<false>(self, loads, input, first(c), u, &mut [])
+                targets_dispatch(self, loads, input, first(c), None, u, &mut [])
             });
         }
+    }
+
+    /// Every target's velocity into `u` and, with rotation, angular velocity
+    /// into `w`, the far sums of each pair evaluated once for both
+    /// directions ([`mutual`]).
+    fn apply_mutual(&self, input: &[f64], scratch: &mut Scratch, u: &mut [f64], w: &mut [f64]) {
+        let n = self.particles.len();
+        let rotation = self.blocks.rotation();
+        mutual::far_sums(
+            &self.sources,
+            &scratch.loads,
+            n,
+            &mut scratch.strips,
+            rotation,
+        );
+        let (loads, strips) = (&scratch.loads[..], &scratch.strips[..]);
+        let per_strip = 3 * mutual::SPHERES_PER_STRIP;
+        let w_strips: Vec<&mut [f64]> = if rotation {
+            w.chunks_mut(per_strip).collect()
+        } else {
+            (0..strips.len()).map(|_| &mut [][..]).collect()
+        };
+        u.par_chunks_mut(per_strip)
+            .zip(w_strips)
+            .zip(strips)
+            .enumerate()
+            .for_each(|(k, ((u, w), strip))| {
+                let first = k * mutual::SPHERES_PER_STRIP;
+                let far = strip.totals();
+                let chunk = 3 * TARGETS_PER_TASK;
+                let mut w = w.chunks_mut(chunk);
+                for (c, u) in u.chunks_mut(chunk).enumerate() {
+                    let w = if rotation {
+                        w.next().unwrap_or_default()
+                    } else {
+                        &mut []
+                    };
+                    let at = c * TARGETS_PER_TASK;
+                    let far = &far[at..at + u.len() / 3];
+                    targets_dispatch(self, loads, input, first + at, Some(far), u, w);
+                }
+            });
     }
 
     /// A product shared among `team` ([`crate::ranks`]): this rank's
@@ -504,14 +596,13 @@ impl LinearOperator for DirectMobility {
         let n = self.particles.len();
         assert_eq!(input.len(), self.dim(), "input length");
         assert_eq!(output.len(), self.dim(), "output length");
-        let mut loads = self.loads.lock().unwrap_or_else(|e| e.into_inner());
-        self.pack_loads(input, &mut loads);
-        let loads = &loads[..];
+        let mut scratch = self.scratch.lock().unwrap_or_else(|e| e.into_inner());
+        self.pack_loads(input, &mut scratch.loads);
         match ranks::sharing() {
-            Some(team) => self.apply_shared(team, input, loads, output),
+            Some(team) => self.apply_shared(team, input, &scratch.loads, output),
             None => {
                 let (u, w) = output.split_at_mut(3 * n);
-                self.apply_to(input, loads, 0..n, u, w);
+                self.apply_mutual(input, &mut scratch, u, w);
             }
         }
     }

@@ -8,6 +8,7 @@
 pub mod dense;
 pub mod direct;
 pub mod far_field;
+mod mutual;
 pub mod tree;
 mod wall_sum;
 

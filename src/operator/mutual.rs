@@ -1,0 +1,301 @@
+//! The direct sum's far pairs evaluated once for both directions.
+//!
+//! The far blocks of a pair (docs/MODEL.md §3) depend on the distance and on
+//! `a_i² + a_j²` alone, and the offset reverses, `d_ji = −d_ij`, so the
+//! blocks of `j` from `i` are those of `i` from `j` with the couplings'
+//! sign changed ([`kernel::far_for_offset`]: only `cross_offset` multiplies
+//! an odd power of `d`). One evaluation of a pair's geometry (offset,
+//! inverse distance, coefficients: about half of its vector operations
+//! without rotation) then serves `U_i` from `F_j` and `U_j` from `F_i`.
+//!
+//! The sources' blocks are cut into strips of [`BLOCKS_PER_STRIP`]; each
+//! pair of distinct strips is one tile, whose spheres act on each other,
+//! and a strip with itself is summed one way (the vector loop of
+//! [`super::direct`], which masks the sphere itself). The tiles run in the
+//! rounds of the circle method of round-robin tournaments ([`rounds`]), in
+//! which no strip appears twice: the tiles of a round write disjoint sums
+//! and run in parallel with no reduction, and every sphere's sum is added
+//! in the same order whatever the number of threads.
+//!
+//! [`kernel::far_for_offset`]: crate::kernel::far_for_offset
+
+use super::direct::{
+    Accumulator, LoadBlock, SourceBlock, Target, TargetSums, accumulate, add_far, far_pairs,
+};
+use crate::simd::{Vector, WIDTH, dispatched};
+use rayon::prelude::*;
+
+/// Source blocks per strip: 128 spheres, whose positions, loads and sums
+/// (about 14 KiB with rotation) stay in the L1 cache while a tile runs,
+/// and whose tiles (16 384 pairs, some 10 µs) are long enough to hide
+/// the scheduling of a round.
+pub(super) const BLOCKS_PER_STRIP: usize = 16;
+
+/// Spheres per strip.
+pub(super) const SPHERES_PER_STRIP: usize = BLOCKS_PER_STRIP * WIDTH;
+
+/// The far-form sums of one strip's spheres: what each received as a target
+/// (its lanes summed) and, lane by lane, what it received as a source of
+/// another strip's targets.
+#[derive(Clone)]
+pub(super) struct StripSums {
+    /// Per sphere of the strip, as a target.
+    targets: Vec<TargetSums>,
+    /// Per block of the strip, as sources.
+    sources: Vec<VelocityBlock>,
+}
+
+/// Velocities and angular velocities of [`WIDTH`] sources.
+#[derive(Clone, Copy, Default)]
+struct VelocityBlock {
+    u: [[f64; WIDTH]; 3],
+    w: [[f64; WIDTH]; 3],
+}
+
+impl StripSums {
+    /// Empty sums for every strip of `blocks` source blocks.
+    pub(super) fn for_blocks(blocks: usize) -> Vec<Self> {
+        (0..blocks.div_ceil(BLOCKS_PER_STRIP))
+            .map(|k| {
+                let count = (blocks - k * BLOCKS_PER_STRIP).min(BLOCKS_PER_STRIP);
+                Self {
+                    targets: vec![TargetSums::default(); count * WIDTH],
+                    sources: vec![VelocityBlock::default(); count],
+                }
+            })
+            .collect()
+    }
+
+    /// The whole far sums of the strip's spheres, one entry a sphere, after
+    /// [`far_sums`].
+    pub(super) fn totals(&self) -> &[TargetSums] {
+        &self.targets
+    }
+
+    /// Adds what each sphere received as a source to what it received as a
+    /// target.
+    fn combine(&mut self) {
+        for (k, t) in self.targets.iter_mut().enumerate() {
+            let (s, l) = (&self.sources[k / WIDTH], k % WIDTH);
+            for c in 0..3 {
+                t.u[c] += s.u[c][l];
+                t.w[c] += s.w[c][l];
+            }
+        }
+    }
+}
+
+/// Every pair of distinct strips `0..count` once, in rounds in which no
+/// strip appears twice: the circle method (strip `m − 1` fixed, the others
+/// turning one place a round; with an odd count the missing strip `m − 1`
+/// is a bye), `count − 1` rounds for an even count, `count` for an odd.
+pub(super) fn rounds(count: usize) -> Vec<Vec<(usize, usize)>> {
+    let m = count + count % 2;
+    let ring = m.saturating_sub(1);
+    (0..ring)
+        .map(|r| {
+            let mut pairs = Vec::with_capacity(m / 2);
+            let mut meet = |a: usize, b: usize| {
+                if a < count && b < count {
+                    pairs.push((a.min(b), a.max(b)));
+                }
+            };
+            meet(r, m - 1);
+            for k in 1..m / 2 {
+                meet((r + k) % ring, (r + ring - k) % ring);
+            }
+            pairs
+        })
+        .collect()
+}
+
+/// The far-form sums of every sphere of `sources` (the first `n` lanes;
+/// the rest padding) under `loads`, into `strips` (from
+/// [`StripSums::for_blocks`]), read back by [`StripSums::totals`].
+pub(super) fn far_sums(
+    sources: &[SourceBlock],
+    loads: &[LoadBlock],
+    n: usize,
+    strips: &mut [StripSums],
+    rotation: bool,
+) {
+    let blocks = |k: usize| {
+        let start = k * BLOCKS_PER_STRIP;
+        start..(start + BLOCKS_PER_STRIP).min(sources.len())
+    };
+    let spheres = |k: usize| (n - k * SPHERES_PER_STRIP).min(SPHERES_PER_STRIP);
+    strips.par_iter_mut().enumerate().for_each(|(k, strip)| {
+        let range = blocks(k);
+        own_strip(
+            &sources[range.clone()],
+            &loads[range],
+            spheres(k),
+            strip,
+            rotation,
+        )
+    });
+    for round in rounds(strips.len()) {
+        let mut free: Vec<Option<&mut StripSums>> = strips.iter_mut().map(Some).collect();
+        let tiles: Vec<_> = round
+            .into_iter()
+            .map(|(p, q)| {
+                let target = free[p].take().expect("each strip once a round");
+                let source = free[q].take().expect("each strip once a round");
+                (p, q, target, source)
+            })
+            .collect();
+        tiles.into_par_iter().for_each(|(p, q, target, source)| {
+            let (tp, sq) = (blocks(p), blocks(q));
+            let tile_of_pq = Tile {
+                targets: &sources[tp.clone()],
+                target_loads: &loads[tp],
+                count: spheres(p),
+                sources: &sources[sq.clone()],
+                loads: &loads[sq],
+                received: &mut target.targets,
+                given: &mut source.sources,
+            };
+            tile(tile_of_pq, rotation)
+        });
+    }
+    strips.par_iter_mut().for_each(StripSums::combine);
+}
+
+dispatched! {
+    /// The far sums of a strip's `count` spheres from the strip itself,
+    /// one way, into `strip`, zeroing what a previous product left there.
+    fn own_strip => own_strip_with(sources: &[SourceBlock], loads: &[LoadBlock], count: usize, strip: &mut StripSums, rotation: bool) -> ()
+}
+
+#[inline(always)]
+fn own_strip_with<V: Vector>(
+    sources: &[SourceBlock],
+    loads: &[LoadBlock],
+    count: usize,
+    strip: &mut StripSums,
+    rotation: bool,
+) {
+    if rotation {
+        own_strip_of::<V, true>(sources, loads, count, strip)
+    } else {
+        own_strip_of::<V, false>(sources, loads, count, strip)
+    }
+}
+
+#[inline(always)]
+fn own_strip_of<V: Vector, const ROTATION: bool>(
+    sources: &[SourceBlock],
+    loads: &[LoadBlock],
+    count: usize,
+    strip: &mut StripSums,
+) {
+    strip.sources.fill(VelocityBlock::default());
+    for (k, sums) in strip.targets.iter_mut().enumerate() {
+        *sums = TargetSums::default();
+        if k < count {
+            let s = &sources[k / WIDTH];
+            let l = k % WIDTH;
+            let target = Target::<V>::at([s.x[l], s.y[l], s.z[l]], s.radius[l]);
+            let mut acc = Accumulator::zero();
+            accumulate::<V, ROTATION>(sources, loads, &target, &mut acc);
+            (sums.u, sums.w) = acc.sums();
+        }
+    }
+}
+
+dispatched! {
+    /// The far sums of a tile's targets and sources on each other, added to
+    /// theirs.
+    fn tile => tile_with(tile: Tile, rotation: bool) -> ()
+}
+
+/// The spheres of a tile: the first `count` of `targets` (with their
+/// `target_loads`) and every one of `sources`, with the sums they add to.
+struct Tile<'a> {
+    targets: &'a [SourceBlock],
+    target_loads: &'a [LoadBlock],
+    count: usize,
+    sources: &'a [SourceBlock],
+    loads: &'a [LoadBlock],
+    /// The targets' sums, one entry a sphere.
+    received: &'a mut [TargetSums],
+    /// The sources' sums, one entry a block.
+    given: &'a mut [VelocityBlock],
+}
+
+#[inline(always)]
+fn tile_with<V: Vector>(tile: Tile, rotation: bool) {
+    if rotation {
+        tile_of::<V, true>(tile)
+    } else {
+        tile_of::<V, false>(tile)
+    }
+}
+
+#[inline(always)]
+fn tile_of<V: Vector, const ROTATION: bool>(tile: Tile) {
+    let Tile {
+        targets,
+        target_loads,
+        count,
+        sources,
+        loads,
+        received,
+        given,
+    } = tile;
+    assert!(loads.len() >= sources.len() && given.len() >= sources.len());
+    for (i, sums) in received.iter_mut().enumerate().take(count) {
+        let (s, load, l) = (&targets[i / WIDTH], &target_loads[i / WIDTH], i % WIDTH);
+        let target = Target::<V>::at([s.x[l], s.y[l], s.z[l]], s.radius[l]);
+        let f_i = load.f.each_ref().map(|f| V::splat(f[l]));
+        let t_i = ROTATION.then(|| load.t.each_ref().map(|t| V::splat(t[l])));
+        let mut acc = Accumulator::<V>::zero();
+        for ((s, load), out) in sources.iter().zip(loads).zip(given.iter_mut()) {
+            let pairs = far_pairs(&target, s);
+            let f = load.f.each_ref().map(V::load);
+            let t = ROTATION.then(|| load.t.each_ref().map(V::load));
+            add_far::<V, ROTATION, false>(&pairs, f, t, &mut acc.u, &mut acc.w);
+            let mut u = out.u.each_ref().map(V::load);
+            let mut w = out.w.each_ref().map(V::load);
+            add_far::<V, ROTATION, true>(&pairs, f_i, t_i, &mut u, &mut w);
+            out.u = u.map(V::store);
+            if ROTATION {
+                out.w = w.map(V::store);
+            }
+        }
+        let (u, w) = acc.sums();
+        for c in 0..3 {
+            sums.u[c] += u[c];
+            sums.w[c] += w[c];
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every unordered pair of distinct strips exactly once, and no strip
+    /// twice in a round, for even and odd counts.
+    #[test]
+    fn rounds_meet_every_pair_once() {
+        for count in 0..12 {
+            let mut met = vec![vec![0; count]; count];
+            for round in rounds(count) {
+                let mut seen = vec![false; count];
+                for (p, q) in round {
+                    assert!(p < q && q < count);
+                    assert!(!seen[p] && !seen[q], "count {count}: a strip twice");
+                    seen[p] = true;
+                    seen[q] = true;
+                    met[p][q] += 1;
+                }
+            }
+            for (p, row) in met.iter().enumerate() {
+                for (q, &times) in row.iter().enumerate().skip(p + 1) {
+                    assert_eq!(times, 1, "count {count}: strips {p}, {q}");
+                }
+            }
+        }
+    }
+}
