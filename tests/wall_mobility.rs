@@ -306,7 +306,9 @@ fn sunk(mut p: Particles, count: usize) -> Particles {
 
 /// The direct sum's vectorised image terms against the dense matrix,
 /// translation and rotation, spheres apart, overlapping each other, and
-/// overlapping the floor (damped: docs/MODEL.md §11). The two add the same
+/// overlapping the floor (damped: docs/MODEL.md §11), in clouds of one
+/// strip and of several (the direct sum evaluates the pairs of two strips
+/// of 128 spheres both ways at once, src/operator/mutual.rs). The two add the same
 /// terms in different orders, N terms of relative rounding ~1e-16 each:
 /// 1e-12 as for free space (tests/operator_consistency.rs).
 #[test]
@@ -316,12 +318,15 @@ fn direct_sum_with_a_floor_matches_the_dense_matrix() {
         spheres_above_floor(5, 80, 6.0, 1.0, 0.0),
         sunk(spheres_above_floor(6, 50, 10.0, 0.0, 0.0), 5),
         monolayer(5),
+        sunk(spheres_above_floor(8, 300, 20.0, 0.0, 0.0), 40),
     ];
-    let damped = cases[2].wall_heights().expect("floor").1;
-    assert!(
-        damped.iter().any(|&d| d < 1.0),
-        "case 2 should overlap the floor"
-    );
+    for case in [2, 4] {
+        let damped = cases[case].wall_heights().expect("floor").1;
+        assert!(
+            damped.iter().any(|&d| d < 1.0),
+            "case {case} should overlap the floor"
+        );
+    }
     for (k, p) in cases.iter().enumerate() {
         for blocks in [Blocks::Translation, Blocks::TranslationRotation] {
             let dense = DenseMobility::assemble(p, blocks);

@@ -277,6 +277,36 @@ pub fn wall_blocks<T: Real, const ROTATION: bool>(g: &WallPair<T>) -> WallBlocks
     }
 }
 
+impl<T: Real> WallBlocks<T> {
+    /// The blocks of the pair the other way round, source `j` as the
+    /// target of `i` (`M_ji = M_ijᵀ`: the grand mobility is symmetric),
+    /// for the same offset `r_h = x_i − x_j`: each transposed, the
+    /// couplings exchanged. Transposing swaps `hz` and `zh` of a tensor
+    /// block, and of a coupling negates `spin` (`ẑ×` is antisymmetric) and
+    /// swaps `tilt` and `lift` (`q v_z` and `ẑ (q·v)` are each other's
+    /// transposes).
+    #[inline(always)]
+    pub fn transposed(&self) -> Self {
+        let tensor = |m: &Axisymmetric<T>| Axisymmetric {
+            hz: m.zh,
+            zh: m.hz,
+            ..*m
+        };
+        let coupling = |m: &Coupling<T>| Coupling {
+            spin: -m.spin,
+            shear: m.shear,
+            tilt: m.lift,
+            lift: m.tilt,
+        };
+        Self {
+            tt: tensor(&self.tt),
+            rt: coupling(&self.tr),
+            tr: coupling(&self.rt),
+            rr: tensor(&self.rr),
+        }
+    }
+}
+
 impl<T: Real> Axisymmetric<T> {
     /// `out += M v` for the horizontal offset `(rx, ry)`.
     #[inline(always)]
@@ -448,12 +478,18 @@ mod tests {
         };
         let [tt, tr, rt, rr] = wall_blocks::<f64, true>(&ij).matrices(rx, ry);
         let [tt2, tr2, rt2, rr2] = wall_blocks::<f64, true>(&ji).matrices(-rx, -ry);
+        // And the blocks of (j, i) from those of (i, j) as the direct
+        // sum's pairs evaluated both ways at once take them.
+        let [tt3, tr3, rt3, rr3] = wall_blocks::<f64, true>(&ij).transposed().matrices(rx, ry);
         for r in 0..3 {
             for col in 0..3 {
                 assert!((tt[r][col] - tt2[col][r]).abs() < 1e-15);
                 assert!((rr[r][col] - rr2[col][r]).abs() < 1e-15);
                 assert!((tr[r][col] - rt2[col][r]).abs() < 1e-15);
                 assert!((rt[r][col] - tr2[col][r]).abs() < 1e-15);
+                for (m, m3) in [(tt2, tt3), (tr2, tr3), (rt2, rt3), (rr2, rr3)] {
+                    assert!((m[r][col] - m3[r][col]).abs() < 1e-15, "transposed");
+                }
             }
         }
     }

@@ -382,9 +382,9 @@ fn add_overlapping<const ROTATION: bool>(
 
 /// Targets `first..`, one per three entries of `u` (and of `w` with
 /// rotation), at most [`TARGETS_PER_TASK`], each written into its own output
-/// rows: far sums (`far`, one per target, if [`mutual::far_sums`] has them,
-/// else summed here over every source), the floor's terms, overlap
-/// corrections, self term.
+/// rows: far sums and the floor's terms (`far`, one per target, if
+/// [`mutual::far_sums`] has them, else summed here over every source),
+/// overlap corrections, self term.
 ///
 /// Summed here, the far sums run over the sources in runs of
 /// [`SOURCES_PER_RUN`] blocks, each run reused by every target of the task
@@ -419,7 +419,7 @@ fn targets<V: Vector, const ROTATION: bool>(
             [&mut acc[..count]],
         );
     }
-    if let Some(wall) = &op.wall {
+    if let (Some(wall), None) = (&op.wall, far) {
         for (k, a) in acc.iter_mut().enumerate().take(count) {
             let target = WallTarget::of(p, first + k, wall.heights[first + k]);
             accumulate_wall::<V, ROTATION>(&wall.blocks, loads, &target, a);
@@ -511,13 +511,12 @@ impl DirectMobility {
     fn apply_mutual(&self, input: &[f64], scratch: &mut Scratch, u: &mut [f64], w: &mut [f64]) {
         let n = self.particles.len();
         let rotation = self.blocks.rotation();
-        mutual::far_sums(
-            &self.sources,
-            &scratch.loads,
-            n,
-            &mut scratch.strips,
-            rotation,
-        );
+        let sources = mutual::Sources {
+            blocks: &self.sources,
+            wall: self.wall.as_ref().map(|w| &w.blocks[..]),
+            loads: &scratch.loads,
+        };
+        mutual::far_sums(sources, n, &mut scratch.strips, rotation);
         let (loads, strips) = (&scratch.loads[..], &scratch.strips[..]);
         let per_strip = 3 * mutual::SPHERES_PER_STRIP;
         let w_strips: Vec<&mut [f64]> = if rotation {

@@ -17,11 +17,17 @@
 //! and run in parallel with no reduction, and every sphere's sum is added
 //! in the same order whatever the number of threads.
 //!
+//! Above a floor the image terms go the same way: the floor's blocks of
+//! `j` from `i` are those of `i` from `j` transposed (the grand mobility is
+//! symmetric; [`crate::kernel::wall::WallBlocks::transposed`]), and they
+//! are most of a pair's cost there.
+//!
 //! [`kernel::far_for_offset`]: crate::kernel::far_for_offset
 
 use super::direct::{
     Accumulator, LoadBlock, SourceBlock, Target, TargetSums, accumulate, add_far, far_pairs,
 };
+use super::wall_sum::{WallSourceBlock, WallTarget, accumulate_wall, add_wall_both_ways};
 use crate::simd::{Vector, WIDTH, dispatched};
 use rayon::prelude::*;
 
@@ -109,31 +115,37 @@ pub(super) fn rounds(count: usize) -> Vec<Vec<(usize, usize)>> {
         .collect()
 }
 
-/// The far-form sums of every sphere of `sources` (the first `n` lanes;
-/// the rest padding) under `loads`, into `strips` (from
-/// [`StripSums::for_blocks`]), read back by [`StripSums::totals`].
-pub(super) fn far_sums(
-    sources: &[SourceBlock],
-    loads: &[LoadBlock],
-    n: usize,
-    strips: &mut [StripSums],
-    rotation: bool,
-) {
-    let blocks = |k: usize| {
+/// The spheres as sources: their blocks, above a floor their images'
+/// blocks (the same layout), and the loads.
+#[derive(Clone, Copy)]
+pub(super) struct Sources<'a> {
+    pub(super) blocks: &'a [SourceBlock],
+    pub(super) wall: Option<&'a [WallSourceBlock]>,
+    pub(super) loads: &'a [LoadBlock],
+}
+
+impl<'a> Sources<'a> {
+    /// The blocks of strip `k`.
+    fn strip(&self, k: usize) -> Self {
         let start = k * BLOCKS_PER_STRIP;
-        start..(start + BLOCKS_PER_STRIP).min(sources.len())
-    };
+        let range = start..(start + BLOCKS_PER_STRIP).min(self.blocks.len());
+        Self {
+            blocks: &self.blocks[range.clone()],
+            wall: self.wall.map(|w| &w[range.clone()]),
+            loads: &self.loads[range],
+        }
+    }
+}
+
+/// The far-form sums (and above a floor, the image terms) of every sphere
+/// of `sources` (the first `n` lanes; the rest padding), into `strips`
+/// (from [`StripSums::for_blocks`]), read back by [`StripSums::totals`].
+pub(super) fn far_sums(sources: Sources, n: usize, strips: &mut [StripSums], rotation: bool) {
     let spheres = |k: usize| (n - k * SPHERES_PER_STRIP).min(SPHERES_PER_STRIP);
-    strips.par_iter_mut().enumerate().for_each(|(k, strip)| {
-        let range = blocks(k);
-        own_strip(
-            &sources[range.clone()],
-            &loads[range],
-            spheres(k),
-            strip,
-            rotation,
-        )
-    });
+    strips
+        .par_iter_mut()
+        .enumerate()
+        .for_each(|(k, strip)| own_strip(sources.strip(k), spheres(k), strip, rotation));
     for round in rounds(strips.len()) {
         let mut free: Vec<Option<&mut StripSums>> = strips.iter_mut().map(Some).collect();
         let tiles: Vec<_> = round
@@ -145,13 +157,10 @@ pub(super) fn far_sums(
             })
             .collect();
         tiles.into_par_iter().for_each(|(p, q, target, source)| {
-            let (tp, sq) = (blocks(p), blocks(q));
             let tile_of_pq = Tile {
-                targets: &sources[tp.clone()],
-                target_loads: &loads[tp],
+                targets: sources.strip(p),
                 count: spheres(p),
-                sources: &sources[sq.clone()],
-                loads: &loads[sq],
+                sources: sources.strip(q),
                 received: &mut target.targets,
                 given: &mut source.sources,
             };
@@ -162,30 +171,29 @@ pub(super) fn far_sums(
 }
 
 dispatched! {
-    /// The far sums of a strip's `count` spheres from the strip itself,
-    /// one way, into `strip`, zeroing what a previous product left there.
-    fn own_strip => own_strip_with(sources: &[SourceBlock], loads: &[LoadBlock], count: usize, strip: &mut StripSums, rotation: bool) -> ()
+    /// The far sums of a strip's `count` spheres from the strip itself
+    /// (with the images of its spheres, the target's own included), one
+    /// way, into `strip`, zeroing what a previous product left there.
+    fn own_strip => own_strip_with(sources: Sources, count: usize, strip: &mut StripSums, rotation: bool) -> ()
 }
 
 #[inline(always)]
 fn own_strip_with<V: Vector>(
-    sources: &[SourceBlock],
-    loads: &[LoadBlock],
+    sources: Sources,
     count: usize,
     strip: &mut StripSums,
     rotation: bool,
 ) {
     if rotation {
-        own_strip_of::<V, true>(sources, loads, count, strip)
+        own_strip_of::<V, true>(sources, count, strip)
     } else {
-        own_strip_of::<V, false>(sources, loads, count, strip)
+        own_strip_of::<V, false>(sources, count, strip)
     }
 }
 
 #[inline(always)]
 fn own_strip_of<V: Vector, const ROTATION: bool>(
-    sources: &[SourceBlock],
-    loads: &[LoadBlock],
+    sources: Sources,
     count: usize,
     strip: &mut StripSums,
 ) {
@@ -193,11 +201,14 @@ fn own_strip_of<V: Vector, const ROTATION: bool>(
     for (k, sums) in strip.targets.iter_mut().enumerate() {
         *sums = TargetSums::default();
         if k < count {
-            let s = &sources[k / WIDTH];
-            let l = k % WIDTH;
+            let (s, l) = (&sources.blocks[k / WIDTH], k % WIDTH);
             let target = Target::<V>::at([s.x[l], s.y[l], s.z[l]], s.radius[l]);
             let mut acc = Accumulator::zero();
-            accumulate::<V, ROTATION>(sources, loads, &target, &mut acc);
+            accumulate::<V, ROTATION>(sources.blocks, sources.loads, &target, &mut acc);
+            if let Some(wall) = sources.wall {
+                let target = WallTarget::of_lane(&wall[k / WIDTH], l);
+                accumulate_wall::<V, ROTATION>(wall, sources.loads, &target, &mut acc);
+            }
             (sums.u, sums.w) = acc.sums();
         }
     }
@@ -209,14 +220,12 @@ dispatched! {
     fn tile => tile_with(tile: Tile, rotation: bool) -> ()
 }
 
-/// The spheres of a tile: the first `count` of `targets` (with their
-/// `target_loads`) and every one of `sources`, with the sums they add to.
+/// The spheres of a tile: the first `count` of `targets` and every one of
+/// `sources`, with the sums they add to.
 struct Tile<'a> {
-    targets: &'a [SourceBlock],
-    target_loads: &'a [LoadBlock],
+    targets: Sources<'a>,
     count: usize,
-    sources: &'a [SourceBlock],
-    loads: &'a [LoadBlock],
+    sources: Sources<'a>,
     /// The targets' sums, one entry a sphere.
     received: &'a mut [TargetSums],
     /// The sources' sums, one entry a block.
@@ -236,31 +245,52 @@ fn tile_with<V: Vector>(tile: Tile, rotation: bool) {
 fn tile_of<V: Vector, const ROTATION: bool>(tile: Tile) {
     let Tile {
         targets,
-        target_loads,
         count,
         sources,
-        loads,
         received,
         given,
     } = tile;
-    assert!(loads.len() >= sources.len() && given.len() >= sources.len());
+    let (blocks, loads) = (sources.blocks, sources.loads);
+    assert!(loads.len() >= blocks.len() && given.len() >= blocks.len());
     for (i, sums) in received.iter_mut().enumerate().take(count) {
-        let (s, load, l) = (&targets[i / WIDTH], &target_loads[i / WIDTH], i % WIDTH);
+        let (b, l) = (i / WIDTH, i % WIDTH);
+        let (s, load) = (&targets.blocks[b], &targets.loads[b]);
         let target = Target::<V>::at([s.x[l], s.y[l], s.z[l]], s.radius[l]);
         let f_i = load.f.each_ref().map(|f| V::splat(f[l]));
         let t_i = ROTATION.then(|| load.t.each_ref().map(|t| V::splat(t[l])));
         let mut acc = Accumulator::<V>::zero();
-        for ((s, load), out) in sources.iter().zip(loads).zip(given.iter_mut()) {
+        for (k, (s, load)) in blocks.iter().zip(loads).enumerate() {
             let pairs = far_pairs(&target, s);
             let f = load.f.each_ref().map(V::load);
             let t = ROTATION.then(|| load.t.each_ref().map(V::load));
             add_far::<V, ROTATION, false>(&pairs, f, t, &mut acc.u, &mut acc.w);
+            let out = &mut given[k];
             let mut u = out.u.each_ref().map(V::load);
             let mut w = out.w.each_ref().map(V::load);
             add_far::<V, ROTATION, true>(&pairs, f_i, t_i, &mut u, &mut w);
             out.u = u.map(V::store);
             if ROTATION {
                 out.w = w.map(V::store);
+            }
+        }
+        if let (Some(target_wall), Some(wall)) = (targets.wall, sources.wall) {
+            let target = WallTarget::of_lane(&target_wall[b], l);
+            for (k, (s, load)) in wall.iter().zip(loads).enumerate() {
+                let out = &mut given[k];
+                let mut u = out.u.each_ref().map(V::load);
+                let mut w = out.w.each_ref().map(V::load);
+                add_wall_both_ways::<V, ROTATION>(
+                    s,
+                    load,
+                    &target,
+                    (f_i, t_i),
+                    &mut acc,
+                    (&mut u, &mut w),
+                );
+                out.u = u.map(V::store);
+                if ROTATION {
+                    out.w = w.map(V::store);
+                }
             }
         }
         let (u, w) = acc.sums();

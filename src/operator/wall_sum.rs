@@ -5,7 +5,7 @@
 //! are damped on their rows and columns ([`crate::domain`]).
 
 use super::direct::{Accumulator, FAR_AWAY, LoadBlock, pack_lanes};
-use crate::kernel::wall::{WallPair, wall_blocks};
+use crate::kernel::wall::{WallBlocks, WallPair, wall_blocks};
 use crate::particles::Particles;
 use crate::simd::{Real, Vector, WIDTH};
 
@@ -85,6 +85,17 @@ impl<V: Real> WallTarget<V> {
         Self::at([p.x[i], p.y[i]], h, p.radius[i])
     }
 
+    /// The source in lane `l` of `block`.
+    #[inline(always)]
+    pub(super) fn of_lane(block: &WallSourceBlock, l: usize) -> Self {
+        Self {
+            x: V::splat(block.x[l]),
+            y: V::splat(block.y[l]),
+            h: V::splat(block.h[l]),
+            a2: V::splat(block.a2[l]),
+        }
+    }
+
     /// A sphere of radius `a` above the point `horizontal` of the floor, at
     /// height `h` for its wall terms.
     #[inline(always)]
@@ -107,22 +118,65 @@ pub(super) fn accumulate_wall<V: Vector, const ROTATION: bool>(
     acc: &mut Accumulator<V>,
 ) {
     for (s, load) in sources.iter().zip(loads) {
-        let g = WallPair {
-            rx: target.x - V::load(&s.x),
-            ry: target.y - V::load(&s.y),
-            hi: target.h,
-            hj: V::load(&s.h),
-            ai2: target.a2,
-            aj2: V::load(&s.a2),
-        };
+        let g = pair(target, s);
         let b = wall_blocks::<V, ROTATION>(&g);
         let f = load.f.each_ref().map(V::load);
-        b.tt.add_to(g.rx, g.ry, f, &mut acc.u);
-        if ROTATION {
-            let t = load.t.each_ref().map(V::load);
-            b.tr.add_to(g.rx, g.ry, t, &mut acc.u);
-            b.rt.add_to(g.rx, g.ry, f, &mut acc.w);
-            b.rr.add_to(g.rx, g.ry, t, &mut acc.w);
-        }
+        let t = ROTATION.then(|| load.t.each_ref().map(V::load));
+        apply::<V, ROTATION>(&b, &g, f, t, &mut acc.u, &mut acc.w);
+    }
+}
+
+/// Adds the floor's terms of a block of sources and a target to each
+/// other: the sources' on the target to `acc`, the target's (force `f_i`,
+/// torque `t_i`) on each source to `u` and `w`, lane by lane, through the
+/// same blocks transposed ([`WallBlocks::transposed`]).
+///
+/// [`WallBlocks::transposed`]: crate::kernel::wall::WallBlocks::transposed
+#[inline(always)]
+pub(super) fn add_wall_both_ways<V: Vector, const ROTATION: bool>(
+    s: &WallSourceBlock,
+    load: &LoadBlock,
+    target: &WallTarget<V>,
+    (f_i, t_i): ([V; 3], Option<[V; 3]>),
+    acc: &mut Accumulator<V>,
+    (u, w): (&mut [V; 3], &mut [V; 3]),
+) {
+    let g = pair(target, s);
+    let b = wall_blocks::<V, ROTATION>(&g);
+    let f = load.f.each_ref().map(V::load);
+    let t = ROTATION.then(|| load.t.each_ref().map(V::load));
+    apply::<V, ROTATION>(&b, &g, f, t, &mut acc.u, &mut acc.w);
+    apply::<V, ROTATION>(&b.transposed(), &g, f_i, t_i, u, w);
+}
+
+/// The image geometry of a target and a block of sources.
+#[inline(always)]
+fn pair<V: Vector>(target: &WallTarget<V>, s: &WallSourceBlock) -> WallPair<V> {
+    WallPair {
+        rx: target.x - V::load(&s.x),
+        ry: target.y - V::load(&s.y),
+        hi: target.h,
+        hj: V::load(&s.h),
+        ai2: target.a2,
+        aj2: V::load(&s.a2),
+    }
+}
+
+/// `u += tt f + tr t`, `w += rt f + rr t` (translation alone without
+/// `ROTATION`).
+#[inline(always)]
+fn apply<V: Vector, const ROTATION: bool>(
+    b: &WallBlocks<V>,
+    g: &WallPair<V>,
+    f: [V; 3],
+    t: Option<[V; 3]>,
+    u: &mut [V; 3],
+    w: &mut [V; 3],
+) {
+    b.tt.add_to(g.rx, g.ry, f, u);
+    if let (true, Some(t)) = (ROTATION, t) {
+        b.tr.add_to(g.rx, g.ry, t, u);
+        b.rt.add_to(g.rx, g.ry, f, w);
+        b.rr.add_to(g.rx, g.ry, t, w);
     }
 }
