@@ -92,7 +92,7 @@ pub struct DirectMobility {
     wall: Option<Box<WallSources>>,
     /// Forces and torques repacked from the input vector on every product,
     /// and the far sums of each strip of spheres ([`mutual`]), kept here so
-    /// that a product allocates nothing.
+    /// that a product allocates nothing of the spheres' size.
     scratch: Mutex<Box<Scratch>>,
     /// Under `mpirun`, the targets of each rank, cut at the first shared
     /// product ([`crate::ranks`]).
@@ -518,32 +518,31 @@ impl DirectMobility {
         };
         mutual::far_sums(sources, n, &mut scratch.strips, rotation);
         let (loads, strips) = (&scratch.loads[..], &scratch.strips[..]);
-        let per_strip = 3 * mutual::SPHERES_PER_STRIP;
-        let w_strips: Vec<&mut [f64]> = if rotation {
-            w.chunks_mut(per_strip).collect()
-        } else {
-            (0..strips.len()).map(|_| &mut [][..]).collect()
+        // The rest of each target's sum, a strip's targets in tasks of
+        // TARGETS_PER_TASK.
+        let finish = |k: usize, u: &mut [f64], w: &mut [f64]| {
+            let far = strips[k].totals();
+            let chunk = 3 * TARGETS_PER_TASK;
+            for (c, u) in u.chunks_mut(chunk).enumerate() {
+                let rows = c * chunk..c * chunk + u.len();
+                let w = if rotation { &mut w[rows] } else { &mut [] };
+                let at = c * TARGETS_PER_TASK;
+                let far = &far[at..at + u.len() / 3];
+                let first = k * mutual::SPHERES_PER_STRIP + at;
+                targets_dispatch(self, loads, input, first, Some(far), u, w);
+            }
         };
-        u.par_chunks_mut(per_strip)
-            .zip(w_strips)
-            .zip(strips)
-            .enumerate()
-            .for_each(|(k, ((u, w), strip))| {
-                let first = k * mutual::SPHERES_PER_STRIP;
-                let far = strip.totals();
-                let chunk = 3 * TARGETS_PER_TASK;
-                let mut w = w.chunks_mut(chunk);
-                for (c, u) in u.chunks_mut(chunk).enumerate() {
-                    let w = if rotation {
-                        w.next().unwrap_or_default()
-                    } else {
-                        &mut []
-                    };
-                    let at = c * TARGETS_PER_TASK;
-                    let far = &far[at..at + u.len() / 3];
-                    targets_dispatch(self, loads, input, first + at, Some(far), u, w);
-                }
-            });
+        let per_strip = 3 * mutual::SPHERES_PER_STRIP;
+        if rotation {
+            u.par_chunks_mut(per_strip)
+                .zip(w.par_chunks_mut(per_strip))
+                .enumerate()
+                .for_each(|(k, (u, w))| finish(k, u, w));
+        } else {
+            u.par_chunks_mut(per_strip)
+                .enumerate()
+                .for_each(|(k, u)| finish(k, u, &mut []));
+        }
     }
 
     /// A product shared among `team` ([`crate::ranks`]): this rank's

@@ -12,7 +12,7 @@
 //! pair of distinct strips is one tile, whose spheres act on each other,
 //! and a strip with itself is summed one way (the vector loop of
 //! [`super::direct`], which masks the sphere itself). The tiles run in the
-//! rounds of the circle method of round-robin tournaments ([`rounds`]), in
+//! rounds of the circle method of round-robin tournaments ([`round`]), in
 //! which no strip appears twice: the tiles of a round write disjoint sums
 //! and run in parallel with no reduction, and every sphere's sum is added
 //! in the same order whatever the number of threads.
@@ -91,28 +91,31 @@ impl StripSums {
     }
 }
 
-/// Every pair of distinct strips `0..count` once, in rounds in which no
-/// strip appears twice: the circle method (strip `m − 1` fixed, the others
-/// turning one place a round; with an odd count the missing strip `m − 1`
-/// is a bye), `count − 1` rounds for an even count, `count` for an odd.
-pub(super) fn rounds(count: usize) -> Vec<Vec<(usize, usize)>> {
+/// The number of rounds of [`round`] for `count` strips: `count − 1` for
+/// an even count, `count` for an odd one.
+fn rounds(count: usize) -> usize {
+    (count + count % 2).saturating_sub(1)
+}
+
+/// Round `r` of the circle method of round-robin tournaments over the
+/// strips `0..count`: strip `m − 1` fixed, the others turning one place a
+/// round (with an odd count the missing strip `m − 1` is a bye). Over the
+/// [`rounds`] every pair of distinct strips meets once, and no strip
+/// appears twice in a round.
+fn round(count: usize, r: usize) -> Vec<(usize, usize)> {
     let m = count + count % 2;
-    let ring = m.saturating_sub(1);
-    (0..ring)
-        .map(|r| {
-            let mut pairs = Vec::with_capacity(m / 2);
-            let mut meet = |a: usize, b: usize| {
-                if a < count && b < count {
-                    pairs.push((a.min(b), a.max(b)));
-                }
-            };
-            meet(r, m - 1);
-            for k in 1..m / 2 {
-                meet((r + k) % ring, (r + ring - k) % ring);
-            }
-            pairs
-        })
-        .collect()
+    let ring = m - 1;
+    let mut pairs = Vec::with_capacity(m / 2);
+    let mut meet = |a: usize, b: usize| {
+        if a < count && b < count {
+            pairs.push((a.min(b), a.max(b)));
+        }
+    };
+    meet(r, m - 1);
+    for k in 1..m / 2 {
+        meet((r + k) % ring, (r + ring - k) % ring);
+    }
+    pairs
 }
 
 /// The spheres as sources: their blocks, above a floor their images'
@@ -146,9 +149,10 @@ pub(super) fn far_sums(sources: Sources, n: usize, strips: &mut [StripSums], rot
         .par_iter_mut()
         .enumerate()
         .for_each(|(k, strip)| own_strip(sources.strip(k), spheres(k), strip, rotation));
-    for round in rounds(strips.len()) {
+    let count = strips.len();
+    for r in 0..rounds(count) {
         let mut free: Vec<Option<&mut StripSums>> = strips.iter_mut().map(Some).collect();
-        let tiles: Vec<_> = round
+        let tiles: Vec<_> = round(count, r)
             .into_iter()
             .map(|(p, q)| {
                 let target = free[p].take().expect("each strip once a round");
@@ -311,9 +315,9 @@ mod tests {
     fn rounds_meet_every_pair_once() {
         for count in 0..12 {
             let mut met = vec![vec![0; count]; count];
-            for round in rounds(count) {
+            for r in 0..rounds(count) {
                 let mut seen = vec![false; count];
-                for (p, q) in round {
+                for (p, q) in round(count, r) {
                     assert!(p < q && q < count);
                     assert!(!seen[p] && !seen[q], "count {count}: a strip twice");
                     seen[p] = true;
