@@ -32,7 +32,8 @@ use crate::simd::{Vector, WIDTH, dispatched};
 use rayon::prelude::*;
 
 /// Source blocks per strip: 128 spheres, whose positions, loads and sums
-/// (about 14 KiB with rotation) stay in the L1 cache while a tile runs,
+/// (17 KiB with rotation, 21 KiB above a floor) stay in a 32 KiB L1 cache
+/// while a tile runs,
 /// and whose tiles (16 384 pairs, some 10 µs) are long enough to hide
 /// the scheduling of a round.
 pub(super) const BLOCKS_PER_STRIP: usize = 16;
