@@ -211,6 +211,12 @@ impl<V: Real> Target<V> {
             a2: V::splat(a * a),
         }
     }
+
+    /// The source in lane `l` of `block`.
+    #[inline(always)]
+    pub(super) fn of_lane(block: &SourceBlock, l: usize) -> Self {
+        Self::at([block.x[l], block.y[l], block.z[l]], block.radius[l])
+    }
 }
 
 /// [`accumulate_each`] of all `sources` for every target of `targets` into

@@ -207,7 +207,7 @@ fn own_strip_of<V: Vector, const ROTATION: bool>(
         *sums = TargetSums::default();
         if k < count {
             let (s, l) = (&sources.blocks[k / WIDTH], k % WIDTH);
-            let target = Target::<V>::at([s.x[l], s.y[l], s.z[l]], s.radius[l]);
+            let target = Target::<V>::of_lane(s, l);
             let mut acc = Accumulator::zero();
             accumulate::<V, ROTATION>(sources.blocks, sources.loads, &target, &mut acc);
             if let Some(wall) = sources.wall {
@@ -260,7 +260,7 @@ fn tile_of<V: Vector, const ROTATION: bool>(tile: Tile) {
     for (i, sums) in received.iter_mut().enumerate().take(count) {
         let (b, l) = (i / WIDTH, i % WIDTH);
         let (s, load) = (&targets.blocks[b], &targets.loads[b]);
-        let target = Target::<V>::at([s.x[l], s.y[l], s.z[l]], s.radius[l]);
+        let target = Target::<V>::of_lane(s, l);
         let f_i = load.f.each_ref().map(|f| V::splat(f[l]));
         let t_i = ROTATION.then(|| load.t.each_ref().map(|t| V::splat(t[l])));
         let mut acc = Accumulator::<V>::zero();
