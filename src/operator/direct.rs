@@ -412,23 +412,23 @@ fn targets<V: Vector, const ROTATION: bool>(
     let count = u.len() / 3;
     debug_assert!(count <= TARGETS_PER_TASK);
     let mut acc = [Accumulator::zero(); TARGETS_PER_TASK];
-    let mut tgt = [Target::at([0.0; 3], 0.0); TARGETS_PER_TASK];
-    for (k, t) in tgt.iter_mut().enumerate().take(count) {
-        let i = first + k;
-        *t = Target::at([p.x[i], p.y[i], p.z[i]], p.radius[i]);
-    }
     if far.is_none() {
+        let mut tgt = [Target::at([0.0; 3], 0.0); TARGETS_PER_TASK];
+        for (k, t) in tgt.iter_mut().enumerate().take(count) {
+            let i = first + k;
+            *t = Target::at([p.x[i], p.y[i], p.z[i]], p.radius[i]);
+        }
         accumulate_in_runs::<V, ROTATION, 1>(
             &op.sources,
             [loads],
             &tgt[..count],
             [&mut acc[..count]],
         );
-    }
-    if let (Some(wall), None) = (&op.wall, far) {
-        for (k, a) in acc.iter_mut().enumerate().take(count) {
-            let target = WallTarget::of(p, first + k, wall.heights[first + k]);
-            accumulate_wall::<V, ROTATION>(&wall.blocks, loads, &target, a);
+        if let Some(wall) = &op.wall {
+            for (k, a) in acc.iter_mut().enumerate().take(count) {
+                let target = WallTarget::of(p, first + k, wall.heights[first + k]);
+                accumulate_wall::<V, ROTATION>(&wall.blocks, loads, &target, a);
+            }
         }
     }
     for (k, (u_i, a)) in u.chunks_exact_mut(3).zip(&acc).enumerate() {
