@@ -15,18 +15,22 @@ use serde::Serialize;
 /// accuracy: where the tree (accuracy control with its build, and one
 /// product) is faster than one exact product. Measured with 2 threads on
 /// clouds at volume fraction 5% with settling loads, translation (3N): the
-/// ratio crosses 1 near 5.5·10³ at 1e-2, 7·10³ at 1e-3, 10⁴ at 1e-4,
-/// 1.6·10⁴ at 1e-5, 2.1·10⁴ at 1e-6 and 5.5·10⁴ at 1e-8 (AMD EPYC,
-/// 2 threads, 2026-12-17); `sediment bench` measures the same ratios in its
-/// section "Where the tree overtakes the direct sum". Below 1e-8 the size
-/// is extrapolated.
+/// ratio crosses 1 near 4.8·10³–5.5·10³ at 1e-2, 7.8·10³–8·10³ at 1e-3,
+/// 1.2·10⁴ at 1e-4, 1.9·10⁴ at 1e-5, 2.7·10⁴–4.3·10⁴ at 1e-6 and,
+/// between the table's 6.4·10⁴ (ratio 0.65–0.7) and the accuracy table's
+/// 10⁵ (1.3–1.7), near 8·10⁴ at 1e-8 (three runs, AMD EPYC, 2 threads,
+/// 2026-12-20, the direct sum taking each pair both ways; docs/MODEL.md
+/// §8); `sediment bench` measures the same ratios in its section "Where
+/// the tree overtakes the direct sum". Below 1e-8 the size is
+/// extrapolated (at 1e-10 and 10⁵ the ratio is 0.65–0.9, growing about as
+/// N).
 const TREE_FROM: [(f64, usize); 7] = [
-    (1e-2, 6_000),
+    (1e-2, 5_000),
     (1e-3, 8_000),
-    (1e-4, 10_000),
-    (1e-5, 16_000),
-    (1e-6, 25_000),
-    (1e-8, 60_000),
+    (1e-4, 12_000),
+    (1e-5, 19_000),
+    (1e-6, 27_000),
+    (1e-8, 80_000),
     (0.0, 150_000),
 ];
 
