@@ -82,14 +82,13 @@ struct Moments {
 /// the spheres' bounding box), coarsened until there are at most
 /// `max_groups` of them; below it, levels of cells of half the side, down to
 /// cells that hold about `spheres_per_cell` spheres: these only serve to sum
-/// the last level's Galerkin blocks. Returns the levels and the last level's
-/// group of every sphere.
+/// the last level's Galerkin blocks.
 pub(super) fn hierarchy(
     p: &Particles,
     spheres_per_group: f64,
     spheres_per_cell: f64,
     max_groups: usize,
-) -> (Vec<Groups>, Vec<usize>) {
+) -> Hierarchy {
     let n = p.len();
     let grid = Grid::of(p);
     let mut side = grid.side(spheres_per_group);
@@ -104,13 +103,11 @@ pub(super) fn hierarchy(
     let mut keys = grid.cells(side / 2f64.powi(halvings));
     let mut of_sphere: Vec<usize> = (0..n).collect();
     let mut levels = Vec::new();
+    let mut top_keys = Vec::new();
     for level in 0..=halvings {
         let (of_member, group_keys) = group_by_key(&keys);
         let count = group_keys.len();
-        let mut members = vec![Vec::new(); count];
-        for (m, &g) in of_member.iter().enumerate() {
-            members[g].push(m);
-        }
+        let members = members_of(&of_member, count);
         for g in &mut of_sphere {
             *g = of_member[*g];
         }
@@ -124,21 +121,46 @@ pub(super) fn hierarchy(
                 .iter()
                 .map(|k| k.map(|c| c.div_euclid(2)))
                 .collect();
+        } else {
+            top_keys = group_keys;
         }
     }
-    (levels, of_sphere)
+    Hierarchy {
+        levels,
+        of_sphere,
+        top_keys,
+    }
+}
+
+/// What [`hierarchy`] returns.
+pub(super) struct Hierarchy {
+    /// The levels, the groups (the coarse space) last.
+    pub levels: Vec<Groups>,
+    /// The last level's group of every sphere.
+    pub of_sphere: Vec<usize>,
+    /// The cell of the last level's grid of every group.
+    pub top_keys: Vec<[i64; 3]>,
+}
+
+/// Cells of twice the side of the groups', each the union of the (at most
+/// eight) groups in it: the group of every sphere given, the union of
+/// every sphere, and the number of unions.
+pub(super) fn unions_of_eight(of_sphere: &[usize], top_keys: &[[i64; 3]]) -> (Vec<usize>, usize) {
+    let (of_group, keys) = group_by_key(
+        &top_keys
+            .iter()
+            .map(|k| k.map(|c| c.div_euclid(2)))
+            .collect::<Vec<_>>(),
+    );
+    (of_sphere.iter().map(|&g| of_group[g]).collect(), keys.len())
 }
 
 /// The groups of the last level `top` with the spheres for members,
 /// `of_sphere` the group of every sphere.
 pub(super) fn of_spheres(top: Groups, of_sphere: Vec<usize>) -> Groups {
-    let mut members = vec![Vec::new(); top.len()];
-    for (k, &g) in of_sphere.iter().enumerate() {
-        members[g].push(k);
-    }
     Groups {
+        members: members_of(&of_sphere, top.len()),
         of_member: of_sphere,
-        members,
         moments: top.moments,
     }
 }
@@ -183,6 +205,16 @@ impl<'a> Grid<'a> {
         let (group, keys) = group_by_key(&self.cells(self.side(spheres)));
         (group, keys.len())
     }
+}
+
+/// The members of each of `count` sets, ascending, `set[k]` that of item
+/// `k`.
+pub(super) fn members_of(set: &[usize], count: usize) -> Vec<Vec<usize>> {
+    let mut members = vec![Vec::new(); count];
+    for (k, &s) in set.iter().enumerate() {
+        members[s].push(k);
+    }
+    members
 }
 
 /// Groups items by equal keys, numbered in order of first appearance: each
@@ -372,7 +404,7 @@ mod tests {
     #[test]
     fn levels_nest() {
         let p = spheres();
-        let (levels, _) = hierarchy(&p, 8.0, 0.25, 10);
+        let levels = hierarchy(&p, 8.0, 0.25, 10).levels;
         assert!(levels.len() >= 3, "{} levels", levels.len());
         assert!(levels.last().unwrap().len() <= 10);
         let mut below = p.len();
@@ -400,7 +432,7 @@ mod tests {
     #[test]
     fn unexpanded_sums_are_the_pair_by_pair_sums() {
         let p = spheres();
-        let (levels, _) = hierarchy(&p, 8.0, 1.0, 12);
+        let levels = hierarchy(&p, 8.0, 1.0, 12).levels;
         let exact = pair_by_pair(&p, &levels);
         let sums = GroupSums::new(&p, &levels, f64::INFINITY);
         let error = relative_difference(&levels, &sums, &exact);
@@ -446,7 +478,7 @@ mod tests {
         assert!(errors[0] < 1e-2, "{errors:?}");
 
         let p = spheres();
-        let (levels, _) = hierarchy(&p, 8.0, 1.0, 12);
+        let levels = hierarchy(&p, 8.0, 1.0, 12).levels;
         let exact = pair_by_pair(&p, &levels);
         let error = relative_difference(&levels, &GroupSums::new(&p, &levels, 1.0), &exact);
         assert!(error < 1e-2, "{error:e}");

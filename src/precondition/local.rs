@@ -1,12 +1,12 @@
 //! The fine level of the resistance preconditioner: the exact inverse
 //! mobility of small blocks of neighbouring spheres (block Jacobi).
 
-use super::coarse::Grid;
 use super::self_resistance;
 use crate::operator::{Blocks, DenseMobility};
 use crate::particles::Particles;
 use crate::solver::{Diagonal, Preconditioner};
-use nalgebra::{Cholesky, DMatrix, DVector, Dyn};
+use faer::linalg::solvers::{Llt, Solve};
+use faer::{Mat, Side};
 use rayon::prelude::*;
 
 /// The exact mobility of each small group of neighbouring spheres,
@@ -21,7 +21,7 @@ pub(super) struct LocalBlocks {
     /// [`crate::operator`] over the block's spheres), or `None` where the
     /// block is singular to working precision (coincident spheres): the
     /// self resistances then stand in.
-    factors: Vec<Option<Cholesky<f64, Dyn>>>,
+    factors: Vec<Option<Llt<f64>>>,
     /// The self resistances of every unknown.
     diagonal: Diagonal,
     n: usize,
@@ -29,19 +29,16 @@ pub(super) struct LocalBlocks {
 }
 
 impl LocalBlocks {
-    pub(super) fn new(p: &Particles, blocks: Blocks, spheres_per_block: f64) -> Self {
-        let (block, count) = Grid::of(p).groups(spheres_per_block);
-        let mut members: Vec<Vec<usize>> = vec![Vec::new(); count];
-        for (k, &b) in block.iter().enumerate() {
-            members[b].push(k);
-        }
+    /// The blocks `members` (every sphere in one) of the spheres `p`.
+    pub(super) fn new(p: &Particles, blocks: Blocks, members: Vec<Vec<usize>>) -> Self {
         let factors = members
             .par_iter()
             .map(|m| {
-                let sub = p.subset(m);
-                let dense = DenseMobility::assemble(&sub, blocks);
+                let dense = DenseMobility::assemble(&p.subset(m), blocks);
                 let dim = dense.dim();
-                DMatrix::from_fn(dim, dim, |r, c| dense.get(r, c)).cholesky()
+                Mat::from_fn(dim, dim, |r, c| dense.get(r, c))
+                    .llt(Side::Lower)
+                    .ok()
             })
             .collect();
         Self {
@@ -51,6 +48,15 @@ impl LocalBlocks {
             n: p.len(),
             rotation: blocks.rotation(),
         }
+    }
+
+    /// Bytes the factors of blocks of `sizes` spheres take, with rotation
+    /// or not.
+    pub(super) fn bytes(sizes: impl Iterator<Item = usize>, rotation: bool) -> f64 {
+        let per_sphere = if rotation { 6.0 } else { 3.0 };
+        sizes
+            .map(|b| (per_sphere * b as f64).powi(2) * std::mem::size_of::<f64>() as f64)
+            .sum()
     }
 
     /// The unknowns of the `l`-th sphere of a block of `g` spheres in the
@@ -67,20 +73,20 @@ impl LocalBlocks {
     /// `z = B⁻¹ v`.
     pub(super) fn apply(&self, v: &[f64], z: &mut [f64]) {
         self.diagonal.apply(v, z);
-        let solved: Vec<Option<DVector<f64>>> = self
+        let solved: Vec<Option<Mat<f64>>> = self
             .members
             .par_iter()
             .zip(&self.factors)
             .map(|(m, factor)| {
                 let factor = factor.as_ref()?;
                 let g = m.len();
-                let mut x = DVector::zeros(factor.l_dirty().nrows());
+                let mut x = Mat::zeros(factor.L().nrows(), 1);
                 for (l, &k) in m.iter().enumerate() {
                     for (local, global) in self.rows(g, l, k) {
-                        x[local] = v[global];
+                        x[(local, 0)] = v[global];
                     }
                 }
-                factor.solve_mut(&mut x);
+                factor.solve_in_place(x.as_mut());
                 Some(x)
             })
             .collect();
@@ -88,7 +94,7 @@ impl LocalBlocks {
             let Some(x) = x else { continue };
             for (l, &k) in m.iter().enumerate() {
                 for (local, global) in self.rows(m.len(), l, k) {
-                    z[global] = x[local];
+                    z[global] = x[(local, 0)];
                 }
             }
         }

@@ -39,7 +39,7 @@ use crate::kernel::wall::{WallPair, wall_blocks};
 use crate::operator::Blocks;
 use crate::particles::Particles;
 use crate::solver::{Diagonal, Preconditioner};
-use coarse::{GroupSums, Groups};
+use coarse::{Grid, GroupSums, Groups, members_of};
 use faer::linalg::solvers::{Llt, PartialPivLu, Solve};
 use faer::{Mat, Side};
 use local::LocalBlocks;
@@ -100,8 +100,16 @@ pub struct CoarseParams {
     /// 2·10⁴ spheres, φ = 10%, forces to 1e-3 on the tree, 600 groups took
     /// 33 GMRES iterations and 1200 took 25.
     pub max_groups: usize,
-    /// Aimed-for spheres per local block (cells of a uniform grid, however
-    /// many): the fine part inverts the exact mobility of each block.
+    /// Most bytes the factors of the fine level's blocks may take when each
+    /// block is the union of the eight groups of a cell of twice their side
+    /// (the fine level then nests in the coarse one). Default 256 MiB.
+    /// Measured with GMRES on the direct sum to 1e-10 (docs/PERFORMANCE_HISTORY.md,
+    /// "Blocks of eight groups"): 10⁴ spheres, φ = 30%, 6N: 67 iterations
+    /// with cells of 16 spheres, 60 with cells of 74, 51 with unions of eight
+    /// groups (74 spheres on average); 2·10⁴ spheres, φ = 10%, 3N: 49 → 35.
+    pub block_memory: f64,
+    /// Aimed-for spheres per local block (cells of a uniform grid) where
+    /// unions of eight groups would take more than [`Self::block_memory`].
     /// Default 16: measured at 2·10⁴ spheres, φ = 10%, forces to 1e-3 on
     /// the tree, single spheres (the self resistances) took 38 GMRES
     /// iterations, blocks of 16 took 33, of 32 no fewer.
@@ -125,6 +133,7 @@ impl Default for CoarseParams {
         Self {
             spheres_per_group: 4.0,
             max_groups: 1200,
+            block_memory: 256.0 * 1024.0 * 1024.0,
             spheres_per_block: 16.0,
             separation: 1.0,
             spheres_per_cell: 2.0,
@@ -147,11 +156,20 @@ pub struct TwoLevel {
 impl TwoLevel {
     /// The two-level preconditioner of the spheres `p`.
     pub fn new(p: &Particles, blocks: Blocks, params: &CoarseParams) -> Self {
-        let (mut levels, of_sphere) = coarse::hierarchy(
+        let coarse::Hierarchy {
+            mut levels,
+            of_sphere,
+            top_keys,
+        } = coarse::hierarchy(
             p,
             params.spheres_per_group,
             params.spheres_per_cell,
             params.max_groups,
+        );
+        let local = LocalBlocks::new(
+            p,
+            blocks,
+            block_members(p, blocks, params, &of_sphere, &top_keys),
         );
         let sums = GroupSums::new(p, &levels, params.separation);
         let top = levels.len() - 1;
@@ -172,7 +190,7 @@ impl TwoLevel {
         }));
         let groups = coarse::of_spheres(levels.pop().expect("one level at least"), of_sphere);
         Self {
-            local: LocalBlocks::new(p, blocks, params.spheres_per_block),
+            local,
             n: p.len(),
             groups,
             coarse,
@@ -183,6 +201,27 @@ impl TwoLevel {
     pub fn groups(&self) -> usize {
         self.groups.len()
     }
+}
+
+/// The spheres of every block of the fine level: the unions of eight
+/// groups ([`coarse::unions_of_eight`]) if their factors fit in
+/// `params.block_memory`, else the cells of a grid that hold
+/// `params.spheres_per_block` spheres on average. `of_sphere` is the group
+/// of every sphere, `top_keys` the cell of every group.
+fn block_members(
+    p: &Particles,
+    blocks: Blocks,
+    params: &CoarseParams,
+    of_sphere: &[usize],
+    top_keys: &[[i64; 3]],
+) -> Vec<Vec<usize>> {
+    let (block, count) = coarse::unions_of_eight(of_sphere, top_keys);
+    let unions = members_of(&block, count);
+    if LocalBlocks::bytes(unions.iter().map(Vec::len), blocks.rotation()) <= params.block_memory {
+        return unions;
+    }
+    let (block, count) = Grid::of(p).groups(params.spheres_per_block);
+    members_of(&block, count)
 }
 
 /// The factors of the coarse matrix `E`: Cholesky's, as `E` is symmetric
@@ -305,6 +344,56 @@ impl Preconditioner for ResistancePreconditioner {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Within the memory budget every block of the fine level is the union
+    /// of whole groups, at most eight, and their factors fit in it; with
+    /// no budget the blocks are the grid's cells of `spheres_per_block`.
+    /// Either way every sphere is in exactly one block.
+    #[test]
+    fn blocks_are_unions_of_groups_within_the_memory_budget() {
+        let p = Particles::from_spheres((0..512).map(|k| {
+            let c = [k % 8, (k / 8) % 8, k / 64].map(|i| 2.5 * i as f64);
+            ([c[0] + 0.1 * (k % 3) as f64, c[1], c[2]], 1.0)
+        }));
+        let params = CoarseParams::default();
+        let h = coarse::hierarchy(
+            &p,
+            params.spheres_per_group,
+            params.spheres_per_cell,
+            params.max_groups,
+        );
+        let blocks = Blocks::from_rotation(true);
+        let once = |members: &[Vec<usize>]| {
+            let mut seen = vec![0; p.len()];
+            members.iter().flatten().for_each(|&k| seen[k] += 1);
+            seen.iter().all(|&s| s == 1)
+        };
+        let nested = block_members(&p, blocks, &params, &h.of_sphere, &h.top_keys);
+        assert!(once(&nested));
+        let group_count = h.top_keys.len();
+        for block in &nested {
+            let mut groups: Vec<usize> = block.iter().map(|&k| h.of_sphere[k]).collect();
+            groups.sort_unstable();
+            groups.dedup();
+            assert!(groups.len() <= 8);
+            let whole: usize = groups
+                .iter()
+                .map(|&g| h.of_sphere.iter().filter(|&&o| o == g).count())
+                .sum();
+            assert_eq!(whole, block.len(), "a block holds part of a group");
+        }
+        assert!(nested.len() < group_count, "{} blocks", nested.len());
+        assert!(LocalBlocks::bytes(nested.iter().map(Vec::len), true) <= params.block_memory);
+
+        let tight = CoarseParams {
+            block_memory: 0.0,
+            ..params
+        };
+        let cells = block_members(&p, blocks, &tight, &h.of_sphere, &h.top_keys);
+        assert!(once(&cells));
+        let (of_cell, count) = Grid::of(&p).groups(tight.spheres_per_block);
+        assert_eq!(cells, members_of(&of_cell, count));
+    }
 
     /// A positive definite matrix takes Cholesky's factors, a symmetric
     /// indefinite one (what expanded far blocks could in principle make of
