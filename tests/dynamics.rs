@@ -619,6 +619,36 @@ fn a_run_without_contacts_that_collides_says_contacts_are_off() {
     assert!(!e.contains("springs"), "{e}");
 }
 
+/// Issue 15, work per step matched to the accuracy: with contacts on,
+/// `auto` takes Bogacki–Shampine before any spheres touch at step
+/// tolerances from `LOW_ORDER_FROM_TOLERANCE` (1e-3) on, and
+/// Dormand–Prince below it; three spheres apart, none ever touching.
+#[test]
+fn auto_takes_the_lower_order_before_contacts_at_loose_tolerances() {
+    let text = |tolerance: f64| {
+        format!(
+            "[physics]\ninertia = \"overdamped\"\n\
+             [[particle]]\nposition = [0.0, 0.0, 0.0]\n\
+             [[particle]]\nposition = [6.0, 0.0, 1.0]\n\
+             [[particle]]\nposition = [0.0, 7.0, -1.0]\n\
+             [run]\nt_end = 20.0\noutput_interval = 20.0\ntolerance = {tolerance:e}\n"
+        )
+    };
+    for (tolerance, low_order) in [(1e-2, true), (1e-3, true), (1e-4, false), (1e-6, false)] {
+        let s = scene(&text(tolerance));
+        let (_, progress, outcome) = frames_from(&s, None, None);
+        assert_eq!(outcome, Outcome::Finished);
+        let steps = &progress.steps;
+        assert_eq!(steps.rosenbrock, 0);
+        let expected = if low_order { steps.accepted } else { 0 };
+        assert_eq!(
+            steps.bogacki_shampine, expected,
+            "tolerance {tolerance:e}: {} of {} steps Bogacki–Shampine",
+            steps.bogacki_shampine, steps.accepted
+        );
+    }
+}
+
 /// Issue 15: `auto` hands a lasting contact to the Rosenbrock–W method. In
 /// scenarios/triangle_vertical.toml (thesis §5) the lower pair comes into
 /// contact and stays; Dormand–Prince alone is then held to the springs'

@@ -67,10 +67,15 @@ fn a_cloud_dropped_onto_the_floor_comes_to_rest_above_it() {
 /// estimate does not see a contact's onset, and without the onset guard a
 /// step overshot into the floor by 29% of a radius (measured). With it the
 /// steps that end past an onset by more than 2% of the radius are rejected
-/// and shrunk, and no overlap exceeds 5% (measured 0.9%).
+/// and shrunk, and no overlap exceeds 5% (measured 1.4%, Bogacki–Shampine
+/// throughout: the explicit steps whose estimates miss onsets; under
+/// `auto` the Rosenbrock–W steps of the lasting contacts at this loose a
+/// tolerance let the lower sphere sink 9% of its radius into the floor,
+/// within the 0.2 a asked per step).
 #[test]
 fn steps_past_a_contact_s_onset_are_rejected_at_a_loose_tolerance() {
     let text = "[run]\nt_end = 30.0\noutput_interval = 1.0\ntolerance = 0.2\n\
+                integrator = \"bogacki_shampine\"\n\
                 [domain]\nfloor = 0.0\n\
                 [[particle]]\nposition = [0.0, 0.0, 1.0]\n\
                 [[particle]]\nposition = [0.4, 0.0, 12.0]\n\

@@ -1034,7 +1034,8 @@ fn scaling_section(
          spheres at volume fraction {:.1}% (as scenarios/cloud_1000.toml), \
          overdamped (chosen by `auto`: St ≈ 10⁻⁴), at the default step tolerance, \
          with the integrator and far field `auto` picks (the tree from {} spheres; \
-         Dormand–Prince while no spheres touch, Bogacki–Shampine while any do). \
+         at the default step tolerance Dormand–Prince while no spheres touch, \
+         Bogacki–Shampine while any do). \
          Memory is the run's peak resident memory (from its summary.json).",
         machine.threads,
         RUN_FRACTION * 100.0,

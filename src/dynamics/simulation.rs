@@ -191,9 +191,7 @@ pub struct Simulation<'a> {
     /// One sentence: why this integrator.
     pub scheme_reason: String,
     /// Whether the scheme is chosen step by step from the contacts (`auto`,
-    /// overdamped, contacts on): Dormand–Prince while no spheres touch,
-    /// Bogacki–Shampine while any do, the Rosenbrock–W method while stiff
-    /// contacts last.
+    /// overdamped, contacts on; [`scheme_for`]).
     pub by_contacts: bool,
     /// The run's settings.
     pub options: RunOptions,
@@ -221,13 +219,21 @@ impl<'a> Simulation<'a> {
             && model.dynamics == Dynamics::Overdamped
             && scene.physics.contacts;
         if by_contacts {
-            scheme_reason = "auto: Dormand–Prince 5(4) while no spheres touch; \
-                             Bogacki–Shampine 3(2) while any do, since contact onsets then set \
-                             the step of every order alike and the lower one takes it for half \
-                             the products; Rosenbrock–W ROS34PW2 3(2) for the steps over which \
-                             the touching pairs stay the same and their springs would hold an \
-                             explicit step at its stability limit"
-                .to_owned();
+            let untouched = if options.tolerance < LOW_ORDER_FROM_TOLERANCE {
+                "Dormand–Prince 5(4) while no spheres touch (at step tolerances below \
+                 1e-3, where the fifth order pays in a smooth field)"
+            } else {
+                "Bogacki–Shampine 3(2) from the start (at step tolerances from 1e-3 on a \
+                 fifth order does not pay, and a settling cloud's first contacts come \
+                 within its first steps)"
+            };
+            scheme_reason = format!(
+                "auto: {untouched}; Bogacki–Shampine 3(2) while any touch, since contact \
+                 onsets then set the step of every order alike and the lower one takes it \
+                 for half the products; Rosenbrock–W ROS34PW2 3(2) for the steps over which \
+                 the touching pairs stay the same and their springs would hold an explicit \
+                 step at its stability limit"
+            );
         }
         let frames = options.t_end / options.output_interval + 2.0;
         if frames > MAX_FRAMES as f64 {
@@ -496,7 +502,7 @@ impl<'a> Simulation<'a> {
                     _ => f(x)?,
                 };
                 let scheme = match self.by_contacts {
-                    true => scheme_for(self.system.step_contacts(x, &k1, h), h),
+                    true => scheme_for(self.system.step_contacts(x, &k1, h), h, tolerance),
                     false => self.scheme,
                 };
                 let trial = match scheme {
@@ -709,10 +715,6 @@ impl<'a> Simulation<'a> {
     }
 }
 
-/// The scheme of one step under `auto` with contacts (docs/MODEL.md §6):
-/// Dormand–Prince while no spheres touch; while any do, Bogacki–Shampine,
-/// or the Rosenbrock–W method when the contacts last through the step and
-/// `h` times their rate exceeds Bogacki–Shampine's stability limit.
 /// A scaled error estimate, NaN (a step gone non-finite) read as infinite,
 /// so that the step is rejected and shrunk.
 fn finite_or_infinite(error: f64) -> f64 {
@@ -723,12 +725,30 @@ fn finite_or_infinite(error: f64) -> f64 {
     }
 }
 
-fn scheme_for(contacts: StepContacts, h: f64) -> Scheme {
+/// From this step tolerance on, `auto` with contacts takes
+/// Bogacki–Shampine before the first contacts too (docs/MODEL.md §6): the
+/// contacts of a settling cloud begin within its first steps, and a fifth
+/// order pays only where steps are set by smoothness at tight tolerances.
+/// Measured (docs/PERFORMANCE_HISTORY.md, "Bogacki–Shampine before the
+/// first contacts"): the 10⁴-sphere cloud over 1 R₀ at step tolerance
+/// 1e-2 took 170 products with Dormand–Prince before its first contacts,
+/// 131 with Bogacki–Shampine throughout; a dilute cloud that never touches
+/// took 151 / 142 products (Dormand–Prince / Bogacki–Shampine) at 1e-3,
+/// 151 / 190 at 1e-4 and 265 / 697 at 1e-6.
+pub const LOW_ORDER_FROM_TOLERANCE: f64 = 1e-3;
+
+/// The scheme of one step under `auto` with contacts (docs/MODEL.md §6),
+/// at step tolerance `tolerance`: while no spheres touch, Dormand–Prince
+/// below [`LOW_ORDER_FROM_TOLERANCE`] and Bogacki–Shampine from it on;
+/// while any do, Bogacki–Shampine, or the Rosenbrock–W method when the
+/// contacts last through the step and `h` times their rate exceeds
+/// Bogacki–Shampine's stability limit.
+fn scheme_for(contacts: StepContacts, h: f64, tolerance: f64) -> Scheme {
     let explicit = Scheme::BogackiShampine;
     match contacts {
         StepContacts {
             touching: false, ..
-        } => Scheme::DormandPrince,
+        } if tolerance < LOW_ORDER_FROM_TOLERANCE => Scheme::DormandPrince,
         StepContacts {
             lasting_rate: Some(rate),
             ..

@@ -100,16 +100,24 @@ pub struct CoarseParams {
     /// 2·10⁴ spheres, φ = 10%, forces to 1e-3 on the tree, 600 groups took
     /// 33 GMRES iterations and 1200 took 25.
     pub max_groups: usize,
-    /// Most bytes the factors of the fine level's blocks may take when each
+    /// Most spheres a block of the fine level may hold on average when each
     /// block is the union of the eight groups of a cell of twice their side
-    /// (the fine level then nests in the coarse one). Default 256 MiB.
-    /// Measured with GMRES on the direct sum to 1e-10 (docs/PERFORMANCE_HISTORY.md,
-    /// "Blocks of eight groups"): 10⁴ spheres, φ = 30%, 6N: 67 iterations
-    /// with cells of 16 spheres, 60 with cells of 74, 51 with unions of eight
-    /// groups (74 spheres on average); 2·10⁴ spheres, φ = 10%, 3N: 49 → 35.
+    /// (the fine level then nests in the coarse one). Default 96: up to
+    /// about 1.3·10⁴ spheres at the group cap. Measured with GMRES on the
+    /// direct sum to 1e-10 (docs/PERFORMANCE_HISTORY.md, "Blocks of eight
+    /// groups"): 10⁴ spheres, φ = 30%, 6N: 67 iterations with cells of 16
+    /// spheres, 60 with cells of 74, 51 with unions of eight groups (74
+    /// spheres on average); at 2·10⁴ spheres, φ = 10%, 3N, unions of 140
+    /// spheres took 35 iterations against 49, but their set-up (0.25 s)
+    /// and larger solves per iteration cost more than they saved GMRES on
+    /// the tree.
+    pub union_spheres: f64,
+    /// Most bytes the factors of the unions of eight groups may take.
+    /// Default 256 MiB.
     pub block_memory: f64,
     /// Aimed-for spheres per local block (cells of a uniform grid) where
-    /// unions of eight groups would take more than [`Self::block_memory`].
+    /// unions of eight groups would hold more than [`Self::union_spheres`]
+    /// or take more than [`Self::block_memory`].
     /// Default 16: measured at 2·10⁴ spheres, φ = 10%, forces to 1e-3 on
     /// the tree, single spheres (the self resistances) took 38 GMRES
     /// iterations, blocks of 16 took 33, of 32 no fewer.
@@ -133,6 +141,7 @@ impl Default for CoarseParams {
         Self {
             spheres_per_group: 4.0,
             max_groups: 1200,
+            union_spheres: 96.0,
             block_memory: 256.0 * 1024.0 * 1024.0,
             spheres_per_block: 16.0,
             separation: 1.0,
@@ -204,7 +213,8 @@ impl TwoLevel {
 }
 
 /// The spheres of every block of the fine level: the unions of eight
-/// groups ([`coarse::unions_of_eight`]) if their factors fit in
+/// groups ([`coarse::unions_of_eight`]) if they hold at most
+/// `params.union_spheres` spheres on average and their factors fit in
 /// `params.block_memory`, else the cells of a grid that hold
 /// `params.spheres_per_block` spheres on average. `of_sphere` is the group
 /// of every sphere, `top_keys` the cell of every group.
@@ -217,7 +227,8 @@ fn block_members(
 ) -> Vec<Vec<usize>> {
     let (block, count) = coarse::unions_of_eight(of_sphere, top_keys);
     let unions = members_of(&block, count);
-    if LocalBlocks::bytes(unions.iter().map(Vec::len), blocks.rotation()) <= params.block_memory {
+    let bytes = LocalBlocks::bytes(unions.iter().map(Vec::len), blocks.rotation());
+    if p.len() as f64 <= params.union_spheres * count as f64 && bytes <= params.block_memory {
         return unions;
     }
     let (block, count) = Grid::of(p).groups(params.spheres_per_block);
@@ -345,9 +356,9 @@ impl Preconditioner for ResistancePreconditioner {
 mod tests {
     use super::*;
 
-    /// Within the memory budget every block of the fine level is the union
+    /// Within the size and memory bounds every block of the fine level is the union
     /// of whole groups, at most eight, and their factors fit in it; with
-    /// no budget the blocks are the grid's cells of `spheres_per_block`.
+    /// either bound exceeded the blocks are the grid's cells of `spheres_per_block`.
     /// Either way every sphere is in exactly one block.
     #[test]
     fn blocks_are_unions_of_groups_within_the_memory_budget() {

@@ -93,8 +93,9 @@ pub struct RawRun {
 }
 
 /// `[run] integrator`: the time integrator (docs/MODEL.md §6); `auto` takes,
-/// for the overdamped model, Dormand–Prince while no spheres touch,
-/// Bogacki–Shampine while any do and the Rosenbrock–W method while stiff
+/// for the overdamped model, Dormand–Prince while no spheres touch (below
+/// step tolerance 1e-3; Bogacki–Shampine from it on), Bogacki–Shampine
+/// while any do and the Rosenbrock–W method while stiff
 /// contacts last, and implicit drag for the inertial one.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize, serde::Serialize)]
 #[serde(rename_all = "snake_case")]
