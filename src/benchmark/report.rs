@@ -1137,9 +1137,10 @@ fn long_runs_section(
          overdamped, contacts k = 1000, far field `auto`), followed from t = 0 for \
          the fall given in initial cloud radii R₀ (measured: the centroid's drop in \
          DIR/diagnostics.csv over R₀ = √(5/3) × the r.m.s. radius at t = 0), with \
-         each integrator (`--integrator`; `auto` takes Dormand–Prince 5(4) while no \
-         spheres touch, Bogacki–Shampine 3(2) while any do, Rosenbrock–W while stiff \
-         contacts last) and step tolerance \
+         each integrator (`--integrator`; `auto` takes, while no spheres touch, \
+         Dormand–Prince 5(4) below step tolerance 1e-3 and Bogacki–Shampine 3(2) from \
+         it on, Bogacki–Shampine 3(2) while any do, Rosenbrock–W while stiff contacts \
+         last) and step tolerance \
          (`--step-tolerance`, a_ref per step; 1e-6 is the default). `direct products \
          per R₀` is the wall time per R₀ over one exact direct product of the same \
          cloud timed in this run; `100 R₀` extrapolates the rate per R₀, which \

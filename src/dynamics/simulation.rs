@@ -186,7 +186,8 @@ pub struct Simulation<'a> {
     system: System<'a>,
     /// The model chosen for the scene, and why.
     pub model: Model,
-    /// The integrator chosen.
+    /// The integrator chosen (under `auto` with contacts, that of the steps
+    /// while no spheres touch; `scheme_for` chooses each step's).
     pub scheme: Scheme,
     /// One sentence: why this integrator.
     pub scheme_reason: String,
@@ -209,7 +210,7 @@ impl<'a> Simulation<'a> {
     pub fn new(scene: &'a Scene, model: Model, options: RunOptions) -> Result<Self, Error> {
         let blocks = Blocks::from_rotation(model.rotation);
         let (far_field, first) = choose_far_field(scene, &options.solver, blocks);
-        let (scheme, mut scheme_reason) = choose_scheme(
+        let (mut scheme, mut scheme_reason) = choose_scheme(
             scene,
             options.integrator,
             model.dynamics,
@@ -223,6 +224,7 @@ impl<'a> Simulation<'a> {
                 "Dormand–Prince 5(4) while no spheres touch (at step tolerances below \
                  1e-3, where the fifth order pays in a smooth field)"
             } else {
+                scheme = Scheme::BogackiShampine;
                 "Bogacki–Shampine 3(2) from the start (at step tolerances from 1e-3 on a \
                  fifth order does not pay, and a settling cloud's first contacts come \
                  within its first steps)"
