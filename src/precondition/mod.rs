@@ -356,12 +356,12 @@ impl Preconditioner for ResistancePreconditioner {
 mod tests {
     use super::*;
 
-    /// Within the size and memory bounds every block of the fine level is the union
-    /// of whole groups, at most eight, and their factors fit in it; with
-    /// either bound exceeded the blocks are the grid's cells of `spheres_per_block`.
-    /// Either way every sphere is in exactly one block.
+    /// Within the size and memory bounds every block of the fine level is
+    /// the union of whole groups, at most eight, within both bounds; with
+    /// either bound exceeded the blocks are the grid's cells of
+    /// `spheres_per_block`. Either way every sphere is in exactly one block.
     #[test]
-    fn blocks_are_unions_of_groups_within_the_memory_budget() {
+    fn blocks_are_unions_of_groups_within_their_bounds() {
         let p = Particles::from_spheres((0..512).map(|k| {
             let c = [k % 8, (k / 8) % 8, k / 64].map(|i| 2.5 * i as f64);
             ([c[0] + 0.1 * (k % 3) as f64, c[1], c[2]], 1.0)
