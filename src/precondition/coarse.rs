@@ -117,10 +117,7 @@ pub(super) fn hierarchy(
             moments: moments(p, &of_sphere, count),
         });
         if level < halvings {
-            keys = group_keys
-                .iter()
-                .map(|k| k.map(|c| c.div_euclid(2)))
-                .collect();
+            keys = doubled(&group_keys);
         } else {
             top_keys = group_keys;
         }
@@ -146,12 +143,7 @@ pub(super) struct Hierarchy {
 /// eight) groups in it: the group of every sphere given, the union of
 /// every sphere, and the number of unions.
 pub(super) fn unions_of_eight(of_sphere: &[usize], top_keys: &[[i64; 3]]) -> (Vec<usize>, usize) {
-    let (of_group, keys) = group_by_key(
-        &top_keys
-            .iter()
-            .map(|k| k.map(|c| c.div_euclid(2)))
-            .collect::<Vec<_>>(),
-    );
+    let (of_group, keys) = group_by_key(&doubled(top_keys));
     (of_sphere.iter().map(|&g| of_group[g]).collect(), keys.len())
 }
 
@@ -205,6 +197,11 @@ impl<'a> Grid<'a> {
         let (group, keys) = group_by_key(&self.cells(self.side(spheres)));
         (group, keys.len())
     }
+}
+
+/// The cells of a grid of twice the side that hold the cells `keys`.
+fn doubled(keys: &[[i64; 3]]) -> Vec<[i64; 3]> {
+    keys.iter().map(|k| k.map(|c| c.div_euclid(2))).collect()
 }
 
 /// The members of each of `count` sets, ascending, `set[k]` that of item
