@@ -504,7 +504,7 @@ impl<'a> Simulation<'a> {
                     _ => f(x)?,
                 };
                 let scheme = match self.by_contacts {
-                    true => scheme_for(self.system.step_contacts(x, &k1, h), h, tolerance),
+                    true => scheme_for(self.system.step_contacts(x, &k1, h), h, self.scheme),
                     false => self.scheme,
                 };
                 let trial = match scheme {
@@ -739,18 +739,18 @@ fn finite_or_infinite(error: f64) -> f64 {
 /// 151 / 190 at 1e-4 and 265 / 697 at 1e-6.
 pub const LOW_ORDER_FROM_TOLERANCE: f64 = 1e-3;
 
-/// The scheme of one step under `auto` with contacts (docs/MODEL.md §6),
-/// at step tolerance `tolerance`: while no spheres touch, Dormand–Prince
-/// below [`LOW_ORDER_FROM_TOLERANCE`] and Bogacki–Shampine from it on;
-/// while any do, Bogacki–Shampine, or the Rosenbrock–W method when the
-/// contacts last through the step and `h` times their rate exceeds
-/// Bogacki–Shampine's stability limit.
-fn scheme_for(contacts: StepContacts, h: f64, tolerance: f64) -> Scheme {
+/// The scheme of one step under `auto` with contacts (docs/MODEL.md §6):
+/// while no spheres touch, `untouched` ([`Simulation::new`] makes it
+/// Dormand–Prince below [`LOW_ORDER_FROM_TOLERANCE`] and Bogacki–Shampine
+/// from it on); while any do, Bogacki–Shampine, or the Rosenbrock–W method
+/// when the contacts last through the step and `h` times their rate
+/// exceeds Bogacki–Shampine's stability limit.
+fn scheme_for(contacts: StepContacts, h: f64, untouched: Scheme) -> Scheme {
     let explicit = Scheme::BogackiShampine;
     match contacts {
         StepContacts {
             touching: false, ..
-        } if tolerance < LOW_ORDER_FROM_TOLERANCE => Scheme::DormandPrince,
+        } => untouched,
         StepContacts {
             lasting_rate: Some(rate),
             ..

@@ -50,12 +50,11 @@ impl LocalBlocks {
         }
     }
 
-    /// Bytes the factors of blocks of `sizes` spheres take, with rotation
-    /// or not.
-    pub(super) fn bytes(sizes: impl Iterator<Item = usize>, rotation: bool) -> f64 {
-        let per_sphere = if rotation { 6.0 } else { 3.0 };
+    /// Bytes the factors of blocks of `sizes` spheres take, with the
+    /// unknowns `blocks`.
+    pub(super) fn bytes(sizes: impl Iterator<Item = usize>, blocks: Blocks) -> f64 {
         sizes
-            .map(|b| (per_sphere * b as f64).powi(2) * std::mem::size_of::<f64>() as f64)
+            .map(|b| (blocks.dim(b) as f64).powi(2) * std::mem::size_of::<f64>() as f64)
             .sum()
     }
 

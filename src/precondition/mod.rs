@@ -227,7 +227,7 @@ fn block_members(
 ) -> Vec<Vec<usize>> {
     let (block, count) = coarse::unions_of_eight(of_sphere, top_keys);
     let unions = members_of(&block, count);
-    let bytes = LocalBlocks::bytes(unions.iter().map(Vec::len), blocks.rotation());
+    let bytes = LocalBlocks::bytes(unions.iter().map(Vec::len), blocks);
     if p.len() as f64 <= params.union_spheres * count as f64 && bytes <= params.block_memory {
         return unions;
     }
@@ -394,7 +394,7 @@ mod tests {
             assert_eq!(whole, block.len(), "a block holds part of a group");
         }
         assert!(nested.len() < group_count, "{} blocks", nested.len());
-        assert!(LocalBlocks::bytes(nested.iter().map(Vec::len), true) <= params.block_memory);
+        assert!(LocalBlocks::bytes(nested.iter().map(Vec::len), blocks) <= params.block_memory);
 
         let tight = CoarseParams {
             block_memory: 0.0,
