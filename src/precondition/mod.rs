@@ -95,15 +95,22 @@ pub struct CoarseParams {
     /// group gave 42 iterations, 4 gave 34, 3 gave 30 at N = 1000).
     pub spheres_per_group: f64,
     /// Most groups, which bounds the coarse factorisation at (3 × groups)³/3
-    /// flops and `E` at (3 × groups)² doubles. Default 1200 (a 3600² matrix,
-    /// 100 MiB, factorised in 0.3–0.6 s with 2 threads): measured at
-    /// 2·10⁴ spheres, φ = 10%, forces to 1e-3 on the tree, 600 groups took
-    /// 33 GMRES iterations and 1200 took 25.
+    /// flops and `E` at (3 × groups)² doubles. Default 1600 (at most a
+    /// 4800² matrix, 176 MiB; the grid's cells give 1475 groups at 2·10⁴
+    /// spheres, factorised with `E`'s assembly in about 1 s with 2
+    /// threads). Measured (docs/PERFORMANCE_HISTORY.md, "A larger coarse
+    /// space"), forces to 1e-3 on the tree at φ = 10%: at 2·10⁴ spheres
+    /// 1126 groups (the bound 1200) took 24 GMRES iterations and 6.1 s,
+    /// 1475 (1600) 16 and 5.3 s, 1818 (2000) 15 and 6.2 s: beyond, the
+    /// factorisation costs more than the iterations it saves; at 10⁵
+    /// spheres 40 → 37 iterations in the same time, 522 → 603 MB; at 10⁴
+    /// spheres, φ = 30%, 6N, on the direct sum to 1e-10, 52 → 47.
     pub max_groups: usize,
     /// Most spheres a block of the fine level may hold on average when each
     /// block is the union of the eight groups of a cell of twice their side
     /// (the fine level then nests in the coarse one). Default 96: up to
-    /// about 1.3·10⁴ spheres at the group cap. Measured with GMRES on the
+    /// about 2.4·10⁴ spheres at the group cap without rotation; with it the
+    /// memory bound takes over from about 1.3·10⁴ spheres. Measured with GMRES on the
     /// direct sum to 1e-10 (docs/PERFORMANCE_HISTORY.md, "Blocks of eight
     /// groups"): 10⁴ spheres, φ = 30%, 6N: 67 iterations with cells of 16
     /// spheres, 60 with cells of 74, 51 with unions of eight groups (74
@@ -140,7 +147,7 @@ impl Default for CoarseParams {
     fn default() -> Self {
         Self {
             spheres_per_group: 4.0,
-            max_groups: 1200,
+            max_groups: 1600,
             union_spheres: 96.0,
             block_memory: 256.0 * 1024.0 * 1024.0,
             spheres_per_block: 16.0,
