@@ -40,10 +40,11 @@ use crate::operator::Blocks;
 use crate::particles::Particles;
 use crate::solver::{Diagonal, Preconditioner};
 use coarse::{Grid, GroupSums, Groups, members_of};
-use faer::linalg::solvers::{Llt, PartialPivLu, Solve};
-use faer::{Mat, Side};
+use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
+use faer::linalg::cholesky::llt;
+use faer::linalg::solvers::{PartialPivLu, Solve};
+use faer::{Mat, MatMut, MatRef, get_global_parallelism};
 use local::LocalBlocks;
-use nalgebra::Matrix3;
 use rayon::prelude::*;
 
 /// The inverse of the self mobility's diagonal as a diagonal right
@@ -190,20 +191,9 @@ impl TwoLevel {
         let sums = GroupSums::new(p, &levels, params.separation);
         let top = levels.len() - 1;
         let count = levels[top].len();
-        // E_ba = E_ab (module documentation of `coarse`): the blocks of
-        // the lower triangle, mirrored.
-        let rows: Vec<Vec<Matrix3<f64>>> = (0..count)
-            .into_par_iter()
-            .map(|a| (0..=a).map(|b| sums.block(top, a, b)).collect())
-            .collect();
-        let coarse = Factors::new(Mat::from_fn(3 * count, 3 * count, |r, c| {
-            let (a, b) = (r / 3, c / 3);
-            if b <= a {
-                rows[a][b][(r % 3, c % 3)]
-            } else {
-                rows[b][a][(c % 3, r % 3)]
-            }
-        }));
+        let coarse = Factors::new(3 * count, |lower: &mut [f64]| {
+            fill_lower(&sums, top, count, lower)
+        });
         let groups = coarse::of_spheres(levels.pop().expect("one level at least"), of_sphere);
         Self {
             local,
@@ -242,28 +232,87 @@ fn block_members(
     members_of(&block, count)
 }
 
+/// Fills the lower triangle of the coarse matrix `E` of the `count` groups
+/// of level `top` of `sums` (3 × 3 blocks `E_ab`, `a ≥ b`), column-major
+/// in `lower`, its upper triangle untouched: every group's three columns
+/// in parallel. `E_ba = E_abᵀ` (module documentation of `coarse`), so the
+/// lower triangle is the whole of it.
+fn fill_lower(sums: &GroupSums, top: usize, count: usize, lower: &mut [f64]) {
+    let dim = 3 * count;
+    lower
+        .par_chunks_mut(3 * dim)
+        .enumerate()
+        .for_each(|(b, columns)| {
+            for a in b..count {
+                let block = sums.block(top, a, b);
+                for (c, column) in columns.chunks_exact_mut(dim).enumerate() {
+                    for r in 0..3 {
+                        column[3 * a + r] = block[(r, c)];
+                    }
+                }
+            }
+        });
+}
+
 /// The factors of the coarse matrix `E`: Cholesky's, as `E` is symmetric
 /// and, summed exactly, positive definite (`M` is, and `Z` has full rank);
 /// with its far blocks expanded it could in principle lose definiteness,
 /// and then partial-pivoting LU serves.
 enum Factors {
-    Cholesky(Llt<f64>),
+    /// `L` of `E = L Lᵀ`, column-major in the lower triangle of a
+    /// `dim × dim` matrix (the upper one zero).
+    Cholesky {
+        lower: Vec<f64>,
+        dim: usize,
+    },
     Lu(PartialPivLu<f64>),
 }
 
 impl Factors {
-    fn new(e: Mat<f64>) -> Self {
-        match e.llt(Side::Lower) {
-            Ok(f) => Self::Cholesky(f),
-            Err(_) => Self::Lu(e.partial_piv_lu()),
+    /// The factors of the symmetric `dim × dim` matrix whose lower triangle
+    /// `fill_lower` writes (column-major). Cholesky's are computed where the
+    /// matrix is, so that `E` (176 MiB at the bound on groups) is held
+    /// once; should it not be definite, the matrix is filled again, its
+    /// upper triangle mirrored, and factored by LU.
+    fn new(dim: usize, fill_lower: impl Fn(&mut [f64])) -> Self {
+        let mut e = vec![0.0; dim * dim];
+        fill_lower(&mut e);
+        let par = get_global_parallelism();
+        let mut scratch = MemBuffer::new(llt::factor::cholesky_in_place_scratch::<f64>(
+            dim,
+            par,
+            Default::default(),
+        ));
+        let definite = llt::factor::cholesky_in_place(
+            MatMut::from_column_major_slice_mut(&mut e, dim, dim),
+            Default::default(),
+            par,
+            MemStack::new(&mut scratch),
+            Default::default(),
+        );
+        if definite.is_ok() {
+            // The factorisation may use the upper triangle as workspace.
+            for (c, column) in e.chunks_exact_mut(dim).enumerate() {
+                column[..c].fill(0.0);
+            }
+            return Self::Cholesky { lower: e, dim };
         }
+        fill_lower(&mut e);
+        let whole = Mat::from_fn(dim, dim, |r, c| e[r.max(c) + dim * r.min(c)]);
+        drop(e);
+        Self::Lu(whole.partial_piv_lu())
     }
 
     /// `E⁻¹ b`.
     fn solve(&self, b: &[f64]) -> Vec<f64> {
         let mut x = Mat::from_fn(b.len(), 1, |i, _| b[i]);
         match self {
-            Self::Cholesky(f) => f.solve_in_place(x.as_mut()),
+            Self::Cholesky { lower, dim } => llt::solve::solve_in_place(
+                MatRef::from_column_major_slice(lower, *dim, *dim),
+                x.as_mut(),
+                get_global_parallelism(),
+                MemStack::new(&mut MemBuffer::new(StackReq::EMPTY)),
+            ),
             Self::Lu(f) => f.solve_in_place(x.as_mut()),
         }
         (0..b.len()).map(|i| x[(i, 0)]).collect()
@@ -419,12 +468,18 @@ mod tests {
     #[test]
     fn coarse_factors_solve_definite_and_indefinite_matrices() {
         for (diagonal, cholesky) in [(4.0, true), (-1.0, false)] {
-            let e = Mat::from_fn(3, 3, |r, c| if r == c { diagonal } else { 1.0 });
-            let factors = Factors::new(e.clone());
-            assert_eq!(matches!(factors, Factors::Cholesky(_)), cholesky);
+            let entry = |r: usize, c: usize| if r == c { diagonal } else { 1.0 };
+            let factors = Factors::new(3, |lower: &mut [f64]| {
+                for c in 0..3 {
+                    for r in c..3 {
+                        lower[r + 3 * c] = entry(r, c);
+                    }
+                }
+            });
+            assert_eq!(matches!(factors, Factors::Cholesky { .. }), cholesky);
             let x = factors.solve(&[1.0, 2.0, 3.0]);
             for r in 0..3 {
-                let row: f64 = (0..3).map(|c| e[(r, c)] * x[c]).sum();
+                let row: f64 = (0..3).map(|c| entry(r, c) * x[c]).sum();
                 assert!((row - (r + 1) as f64).abs() < 1e-13, "{row}");
             }
         }
