@@ -104,16 +104,17 @@ pub struct CoarseParams {
     /// 1126 groups (the bound 1200) took 24 GMRES iterations and 6.1 s,
     /// 1475 (1600) 16 and 5.3 s, 1818 (2000) 15 and 6.2 s: beyond, the
     /// factorisation costs more than the iterations it saves; at 10⁵
-    /// spheres 40 → 37 iterations in the same time, 522 → 603 MB; at 10⁴
-    /// spheres, φ = 30%, 6N, on the direct sum to 1e-10, 52 → 47.
+    /// spheres 40 → 37 iterations in the same time, peak memory 522 → 555
+    /// MB (with `E` held once, [`Factors::new`]); at 10⁴ spheres, φ = 30%,
+    /// 6N, on the direct sum to 1e-10, 52 → 47.
     pub max_groups: usize,
     /// Most spheres a block of the fine level may hold on average when each
     /// block is the union of the eight groups of a cell of twice their side
     /// (the fine level then nests in the coarse one). Default 96: up to
-    /// about 2.4·10⁴ spheres at the group cap without rotation; with it the
-    /// memory bound takes over from about 1.3·10⁴ spheres. Measured with GMRES on the
-    /// direct sum to 1e-10 (docs/PERFORMANCE_HISTORY.md, "Blocks of eight
-    /// groups"): 10⁴ spheres, φ = 30%, 6N: 67 iterations with cells of 16
+    /// about 2.4·10⁴ spheres at the group cap without rotation; with it
+    /// the memory bound takes over from about 1.3·10⁴ spheres. Measured
+    /// with GMRES on the direct sum to 1e-10 (docs/PERFORMANCE_HISTORY.md,
+    /// "Blocks of eight groups"): 10⁴ spheres, φ = 30%, 6N: 67 iterations with cells of 16
     /// spheres, 60 with cells of 74, 51 with unions of eight groups (74
     /// spheres on average); at 2·10⁴ spheres, φ = 10%, 3N, unions of 140
     /// spheres took 35 iterations against 49, but their set-up (0.25 s)
