@@ -64,7 +64,7 @@
 //! estimate is at most `ε`.
 
 use crate::error::Error;
-use crate::operator::far_field::{AccuracyControl, FarFieldReport};
+use crate::operator::far_field::{AccuracyControl, FarFieldReport, tree_params_for};
 use crate::operator::{Blocks, TreeMobility};
 use crate::particles::Particles;
 use crate::precondition::ResistancePreconditioner;
@@ -107,12 +107,11 @@ pub const REFERENCE_ORDER_STEP: u8 = 2;
 /// estimate needs, in a few iterations.
 pub const CORRECTION_TOLERANCE: f64 = 0.1;
 
-/// The accuracy asked of the tree in the correction solves: with the
-/// forces' error per unit of it about 1 to 10 (`b`, module
-/// documentation), the corrections are then good to about 1%, well within
-/// their tolerance [`CORRECTION_TOLERANCE`]. At 2·10⁴ spheres and θ = 0.5
-/// the order this takes (5) costs 30% less per product than the solve's
-/// (9, for 5e-5).
+/// The accuracy asked of the tree in the correction solves' true
+/// residuals: with the forces' error per unit of it about 1 to 10 (`b`,
+/// module documentation), the corrections are then good to about 1%, well
+/// within their tolerance [`CORRECTION_TOLERANCE`]. Their iterations relax
+/// from that tolerance (`solve_on_tree`), so they take the loosest tree.
 const CORRECTION_OPERATOR_ACCURACY: f64 = 1e-3;
 
 /// The order the looser trees of a [`Ladder`] start their search from.
@@ -187,13 +186,17 @@ pub struct TreeSolve {
 }
 
 /// The tree of a stage at its accuracy and at looser ones (factors of
-/// [`RUNG_FACTOR`] up to [`LOOSEST_RUNG`]), each of the lowest order the
-/// accuracy control finds to meet it, all sharing one set of cells and
-/// lists ([`TreeMobility::with_order`]): the products of an inexact Krylov
-/// solve ([`solver::gmres_relaxed`]) and of the corrections.
+/// [`RUNG_FACTOR`] up to [`LOOSEST_RUNG`]): the products of an inexact
+/// Krylov solve ([`solver::gmres_relaxed`]) and of the corrections. Each
+/// looser tree takes the opening angle [`tree_params_for`] gives its
+/// accuracy where that is wider than the one before (its own lists on the
+/// same cells, [`TreeMobility::with_angle`]: fewer pairs summed one by one,
+/// the larger part of a product's time), or the lists of the one before
+/// ([`TreeMobility::with_order`]), and the lowest order the accuracy
+/// control finds to meet it. A rung is kept if its angle is wider or its
+/// order lower than the one before's.
 struct Ladder {
-    /// (accuracy met, tree), from the most accurate, every tree of a lower
-    /// order than the one before.
+    /// (accuracy met, tree), from the most accurate.
     rungs: Vec<(f64, TreeMobility)>,
 }
 
@@ -202,9 +205,15 @@ impl Ladder {
         let mut rungs = vec![(accuracy, tree.with_order(tree.params().order))];
         let mut level = accuracy * RUNG_FACTOR;
         while level <= LOOSEST_RUNG {
-            let mut looser = tree.with_order(LOWEST_ORDER);
+            let last = &rungs[rungs.len() - 1].1;
+            let (angle, theta) = (last.params().theta, tree_params_for(level).theta);
+            let mut looser = if theta > angle {
+                last.with_angle(theta, LOWEST_ORDER)
+            } else {
+                last.with_order(LOWEST_ORDER)
+            };
             control.meet(&mut looser, level, String::new());
-            if looser.params().order < rungs[rungs.len() - 1].1.params().order {
+            if looser.params().theta > angle || looser.params().order < last.params().order {
                 rungs.push((level, looser));
             }
             level *= RUNG_FACTOR;
@@ -212,21 +221,50 @@ impl Ladder {
         Self { rungs }
     }
 
-    /// The cheapest tree within relative error `accuracy` (the most
-    /// accurate if none is).
-    fn within(&self, accuracy: f64) -> &TreeMobility {
-        let rung = self.rungs.iter().rev().find(|(met, _)| *met <= accuracy);
-        &rung.unwrap_or(&self.rungs[0]).1
+    /// Every rung: the operator of a stage's solve.
+    fn all(&self) -> Rungs<'_> {
+        Rungs(&self.rungs)
+    }
+
+    /// The rungs from the cheapest within relative error `accuracy` on (the
+    /// most accurate if none is): the operator of a solve that needs no
+    /// more than `accuracy`.
+    fn from(&self, accuracy: f64) -> Rungs<'_> {
+        let first = self
+            .rungs
+            .iter()
+            .rposition(|(met, _)| *met <= accuracy)
+            .unwrap_or(0);
+        Rungs(&self.rungs[first..])
     }
 }
 
-impl LinearOperator for Ladder {
+/// Consecutive rungs of a [`Ladder`], as one operator: the first for the
+/// accurate products, the cheapest within the accuracy asked for the others.
+#[derive(Clone, Copy)]
+struct Rungs<'a>(&'a [(f64, TreeMobility)]);
+
+impl Rungs<'_> {
+    /// The most accurate tree.
+    fn first(&self) -> &TreeMobility {
+        &self.0[0].1
+    }
+
+    /// The cheapest tree within relative error `accuracy` (the first if
+    /// none is).
+    fn within(&self, accuracy: f64) -> &TreeMobility {
+        let rung = self.0.iter().rev().find(|(met, _)| *met <= accuracy);
+        &rung.unwrap_or(&self.0[0]).1
+    }
+}
+
+impl LinearOperator for Rungs<'_> {
     fn dim(&self) -> usize {
-        self.rungs[0].1.dim()
+        self.first().dim()
     }
 
     fn apply(&self, x: &[f64], y: &mut [f64]) {
-        self.rungs[0].1.apply(x, y);
+        self.first().apply(x, y);
     }
 
     fn apply_within(&self, x: &[f64], y: &mut [f64], accuracy: f64) {
@@ -287,9 +325,22 @@ pub fn solve_on_tree(
         tolerance: CORRECTION_TOLERANCE,
         ..gmres.clone()
     };
-    let correct = |tree: &TreeMobility, rhs: &[f64], work: &mut Work| -> Result<Vec<f64>, Error> {
+    // Inexact Krylov keeps the gap between GMRES's residual estimate and
+    // the true residual within the tolerance when a product at relative
+    // residual ρ errs by up to about the tolerance over ρ (Simoncini &
+    // Szyld 2003): for c = 0.1, the loosest rung throughout, every cycle's
+    // true residual still from the rung of CORRECTION_OPERATOR_ACCURACY.
+    let correct = |rungs: Rungs, rhs: &[f64], work: &mut Work| -> Result<Vec<f64>, Error> {
         let mut delta = vec![0.0; rhs.len()];
-        work.add(&solver::gmres(tree, pre, rhs, &mut delta, &correction)?);
+        let info = solver::gmres_relaxed(
+            &rungs,
+            pre,
+            rhs,
+            &mut delta,
+            &correction,
+            CORRECTION_TOLERANCE,
+        )?;
+        work.add(&info);
         Ok(delta)
     };
     let mut stage = 0;
@@ -303,22 +354,31 @@ pub fn solve_on_tree(
             ..gmres.clone()
         };
         let ladder = Ladder::new(&tree, &control, share);
-        let info = solver::gmres_relaxed(&ladder, pre, velocities, &mut loads, &params, share)?;
+        // Products relaxed from the tolerance, as the corrections' are.
+        let info = solver::gmres_relaxed(
+            &ladder.all(),
+            pre,
+            velocities,
+            &mut loads,
+            &params,
+            tolerance,
+        )?;
         work.add(&info);
         work.history.extend_from_slice(&info.history);
         if let Some(s) = info.singular_values {
             arnoldi = arnoldi.max(s.condition());
         }
         // What the forces leave of U under the finer tree, r + e, and the
-        // tree's part of it, e = (M̃_p − M̃_{p+2}) F̃.
-        let residual = solver::residual(&tree, &loads, velocities);
+        // tree's part of it, e = (M̃_p − M̃_{p+2}) F̃ (r is GMRES's last
+        // residual, from the stage's tree).
+        let residual = &info.residual_vector;
         let finer = tree.with_order(tree.params().order.saturating_add(REFERENCE_ORDER_STEP));
         let reference_error = control.sampled_error(&finer);
         let left = solver::residual(&finer, &loads, velocities);
         let operator_error = solver::norm(
             &left
                 .iter()
-                .zip(&residual)
+                .zip(residual)
                 .map(|(h, l)| h - l)
                 .collect::<Vec<_>>(),
         );
@@ -327,10 +387,9 @@ pub fn solve_on_tree(
         let f_norm = solver::norm(&loads);
         let relative = |x: f64| if f_norm > 0.0 { x / f_norm } else { 0.0 };
         // One correction for both parts (the refinement is linear in its
-        // right-hand side), which needs a tenth of its size: a cheaper tree
-        // does.
-        let cheap = ladder.within(CORRECTION_OPERATOR_ACCURACY);
-        let delta = correct(cheap, &left, &mut work)?;
+        // right-hand side), which needs a tenth of its size: cheaper trees
+        // do.
+        let delta = correct(ladder.from(CORRECTION_OPERATOR_ACCURACY), &left, &mut work)?;
         let delta_norm = solver::norm(&delta);
         let relative_left = solver::norm(&left) / u_norm;
         if relative_left > 0.0 {

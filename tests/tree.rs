@@ -206,6 +206,34 @@ fn one_and_two_threads_give_identical_bits() {
     assert_eq!(run(1), run(2));
 }
 
+/// A tree given another opening angle draws its lists on the same cells
+/// (the cells do not depend on the angle): it is the tree built with that
+/// angle, to the bit, wider or narrower.
+#[test]
+fn a_tree_given_another_angle_is_the_tree_built_with_it() {
+    let p = cloud(UNIFORM);
+    let blocks = Blocks::TranslationRotation;
+    let v = loads(&p, blocks);
+    let built = |theta| {
+        let params = TreeParams {
+            theta,
+            order: 5,
+            ..TreeParams::default()
+        };
+        TreeMobility::new(&p, blocks, params)
+    };
+    let base = built(0.5);
+    for theta in [0.3, 0.7] {
+        let given = base.with_angle(theta, 5);
+        assert_eq!(given.params(), built(theta).params());
+        assert_eq!(
+            product(&given, &v),
+            product(&built(theta), &v),
+            "θ = {theta}"
+        );
+    }
+}
+
 #[test]
 fn refitted_tree_equals_a_tree_built_for_the_moved_spheres_when_nothing_is_expanded() {
     // θ = 0 expands nothing: both are the exact sum, whatever the cells.

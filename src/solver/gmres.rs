@@ -48,6 +48,10 @@ pub struct GmresInfo {
     pub products: usize,
     /// True relative residual `‖b − A x‖ / ‖b‖` of the returned `x`.
     pub residual: f64,
+    /// The true residual `b − A x` itself, from the last product (with the
+    /// accurate operator of a relaxed solve), so that a caller that needs
+    /// it does not pay that product again.
+    pub residual_vector: Vec<f64>,
     /// Relative residuals as the solve went: the true residual at the start
     /// of every cycle (first of all, the initial guess's), and the Givens
     /// estimate after every iteration within a cycle.
@@ -158,14 +162,16 @@ const RELAXATION_CAP: f64 = 1e-2;
 
 /// [`gmres`] as an inexact Krylov method: the product of an iteration whose
 /// relative residual estimate is `ρ` may have relative error
-/// `η = clamp(ε / ρ, ε, 10⁻²)` ([`LinearOperator::apply_within`]), `ε`
-/// the operator's accuracy `accuracy`. The later a Krylov vector, the less
-/// it weighs in the solution (its coefficient is of the order of the
-/// residual when it entered), so its product may be as much less accurate
-/// (Bouras & Frayssé, SIAM J. Matrix Anal. Appl. 26, 2005; Simoncini &
-/// Szyld, SIAM J. Sci. Comput. 25, 2003). Every cycle still begins, and the
-/// solve still ends, with the true residual of the accurate operator, so a
-/// solve that relaxed too much runs another cycle rather than stop short.
+/// `η = max(ε, min(ε / ρ, 10⁻²))` ([`LinearOperator::apply_within`]), `ε`
+/// = `accuracy`. The later a Krylov vector, the less it weighs in the
+/// solution (its coefficient is of the order of the residual when it
+/// entered), so its product may be as much less accurate: with `ε` the
+/// tolerance, the gap between the residual GMRES estimates and the true
+/// one stays of the order of the tolerance (Bouras & Frayssé, SIAM J.
+/// Matrix Anal. Appl. 26, 2005; Simoncini & Szyld, SIAM J. Sci. Comput.
+/// 25, 2003). Every cycle still begins, and the solve still ends, with the
+/// true residual of the accurate operator, so a solve that relaxed too much
+/// runs another cycle rather than stop short.
 pub fn gmres_relaxed<A: LinearOperator, P: Preconditioner>(
     a: &A,
     p: &P,
@@ -197,6 +203,7 @@ fn solve<A: LinearOperator, P: Preconditioner>(
             cycles: 0,
             products: 0,
             residual: 0.0,
+            residual_vector: vec![0.0; n],
             history: vec![0.0],
             singular_values: None,
         });
@@ -241,6 +248,7 @@ fn solve<A: LinearOperator, P: Preconditioner>(
                 cycles,
                 products,
                 residual,
+                residual_vector: basis.swap_remove(0),
                 history,
                 singular_values,
             });

@@ -273,6 +273,53 @@ impl TreeMobility {
         }
     }
 
+    /// The same tree with opening angle `theta` and expansions of order
+    /// `order`, sharing this one's cells and spheres: only the interaction
+    /// lists (and the floor's) are drawn anew, the cells being the same
+    /// sets of spheres whatever the angle. A larger angle turns more leaf
+    /// pairs into expansions, so its products sum fewer pairs one by one:
+    /// what the looser products of an inexact Krylov solve take
+    /// (crate::resistance).
+    pub fn with_angle(&self, theta: f64, order: u8) -> Self {
+        let s = &self.structure;
+        let lists = interaction_lists(&self.nodes, &self.nodes, &s.levels, theta);
+        let has_local = lists.has_local(&s.parent);
+        let floor_lists = self
+            .floor
+            .as_ref()
+            .map(|f| f.lists(&s.levels, &s.parent, theta));
+        let order = order.min(MAX_ORDER);
+        Self {
+            blocks: self.blocks,
+            params: TreeParams {
+                theta,
+                order,
+                ..self.params
+            },
+            structure: Arc::new(Structure {
+                order: s.order.clone(),
+                leaves: s.leaves.clone(),
+                leaves_by_position: s.leaves_by_position.clone(),
+                levels: s.levels.clone(),
+                parent: s.parent.clone(),
+                has_local,
+                lists,
+                block_ranges: s.block_ranges.clone(),
+                slots: s.slots.clone(),
+                floor_lists,
+            }),
+            plan: Arc::new(Plan::new(usize::from(order))),
+            x: Arc::clone(&self.x),
+            a: Arc::clone(&self.a),
+            nodes: Arc::clone(&self.nodes),
+            source_blocks: Arc::clone(&self.source_blocks),
+            overlaps: Arc::clone(&self.overlaps),
+            floor: self.floor.clone(),
+            // The leaves' work differs with the lists: cut anew.
+            shares: Arc::default(),
+        }
+    }
+
     /// The opening angle, order and leaf size the tree was built with.
     pub fn params(&self) -> TreeParams {
         self.params
