@@ -214,14 +214,7 @@ fn a_tree_given_another_angle_is_the_tree_built_with_it() {
     let p = cloud(UNIFORM);
     let blocks = Blocks::TranslationRotation;
     let v = loads(&p, blocks);
-    let built = |theta| {
-        let params = TreeParams {
-            theta,
-            order: 5,
-            ..TreeParams::default()
-        };
-        TreeMobility::new(&p, blocks, params)
-    };
+    let built = |theta| common::tree(&p, blocks, theta, 5);
     let base = built(0.5);
     for theta in [0.3, 0.7] {
         let given = base.with_angle(theta, 5);

@@ -224,15 +224,8 @@ fn a_tree_given_another_angle_keeps_the_floor() {
     let p = above_floor(5, 2000, (0.5, 1.5), 60.0, 0.5);
     for blocks in BOTH {
         let v = settling(&p, blocks);
-        let built = |theta| {
-            let params = TreeParams {
-                theta,
-                order: 5,
-                ..TreeParams::default()
-            };
-            TreeMobility::new(&p, blocks, params)
-        };
-        let given = built(0.5).with_angle(0.7, 5);
-        assert_eq!(product(&given, &v), product(&built(0.7), &v), "{blocks:?}");
+        let given = common::tree(&p, blocks, 0.5, 5).with_angle(0.7, 5);
+        let built = common::tree(&p, blocks, 0.7, 5);
+        assert_eq!(product(&given, &v), product(&built, &v), "{blocks:?}");
     }
 }

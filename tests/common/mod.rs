@@ -40,3 +40,19 @@ pub fn relative_difference(a: &[f64], b: &[f64]) -> f64 {
     let diff: Vec<f64> = a.iter().zip(b).map(|(x, y)| x - y).collect();
     sediment::solver::norm(&diff) / sediment::solver::norm(b)
 }
+
+/// The octree of `p` with opening angle `theta` and order `order`, leaves
+/// of the default size.
+pub fn tree(
+    p: &Particles,
+    blocks: sediment::operator::Blocks,
+    theta: f64,
+    order: u8,
+) -> sediment::operator::TreeMobility {
+    let params = sediment::operator::TreeParams {
+        theta,
+        order,
+        ..sediment::operator::TreeParams::default()
+    };
+    sediment::operator::TreeMobility::new(p, blocks, params)
+}

@@ -288,13 +288,11 @@ impl TreeMobility {
             .floor
             .as_ref()
             .map(|f| f.lists(&s.levels, &s.parent, theta));
-        let order = order.min(MAX_ORDER);
+        let tree = self.with_order(order);
         Self {
-            blocks: self.blocks,
             params: TreeParams {
                 theta,
-                order,
-                ..self.params
+                ..tree.params
             },
             structure: Arc::new(Structure {
                 order: s.order.clone(),
@@ -308,15 +306,9 @@ impl TreeMobility {
                 slots: s.slots.clone(),
                 floor_lists,
             }),
-            plan: Arc::new(Plan::new(usize::from(order))),
-            x: Arc::clone(&self.x),
-            a: Arc::clone(&self.a),
-            nodes: Arc::clone(&self.nodes),
-            source_blocks: Arc::clone(&self.source_blocks),
-            overlaps: Arc::clone(&self.overlaps),
-            floor: self.floor.clone(),
             // The leaves' work differs with the lists: cut anew.
             shares: Arc::default(),
+            ..tree
         }
     }
 
