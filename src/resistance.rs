@@ -225,18 +225,6 @@ impl Ladder {
     fn all(&self) -> Rungs<'_> {
         Rungs(&self.rungs)
     }
-
-    /// The rungs from the cheapest within relative error `accuracy` on (the
-    /// most accurate if none is): the operator of a solve that needs no
-    /// more than `accuracy`.
-    fn from(&self, accuracy: f64) -> Rungs<'_> {
-        let first = self
-            .rungs
-            .iter()
-            .rposition(|(met, _)| *met <= accuracy)
-            .unwrap_or(0);
-        Rungs(&self.rungs[first..])
-    }
 }
 
 /// Consecutive rungs of a [`Ladder`], as one operator: the first for the
@@ -244,17 +232,24 @@ impl Ladder {
 #[derive(Clone, Copy)]
 struct Rungs<'a>(&'a [(f64, TreeMobility)]);
 
-impl Rungs<'_> {
+impl<'a> Rungs<'a> {
     /// The most accurate tree.
-    fn first(&self) -> &TreeMobility {
+    fn first(&self) -> &'a TreeMobility {
         &self.0[0].1
+    }
+
+    /// The rungs from the cheapest within relative error `accuracy` on (the
+    /// first if none is): the operator of a solve that needs no more than
+    /// `accuracy`.
+    fn from(self, accuracy: f64) -> Self {
+        let first = self.0.iter().rposition(|(met, _)| *met <= accuracy);
+        Self(&self.0[first.unwrap_or(0)..])
     }
 
     /// The cheapest tree within relative error `accuracy` (the first if
     /// none is).
-    fn within(&self, accuracy: f64) -> &TreeMobility {
-        let rung = self.0.iter().rev().find(|(met, _)| *met <= accuracy);
-        &rung.unwrap_or(&self.0[0]).1
+    fn within(&self, accuracy: f64) -> &'a TreeMobility {
+        self.from(accuracy).first()
     }
 }
 
@@ -389,7 +384,11 @@ pub fn solve_on_tree(
         // One correction for both parts (the refinement is linear in its
         // right-hand side), which needs a tenth of its size: cheaper trees
         // do.
-        let delta = correct(ladder.from(CORRECTION_OPERATOR_ACCURACY), &left, &mut work)?;
+        let delta = correct(
+            ladder.all().from(CORRECTION_OPERATOR_ACCURACY),
+            &left,
+            &mut work,
+        )?;
         let delta_norm = solver::norm(&delta);
         let relative_left = solver::norm(&left) / u_norm;
         if relative_left > 0.0 {
