@@ -211,6 +211,8 @@ pub fn solve_resistance(
     let mut stats = SolveStats::default();
     let mut loads = vec![0.0; dim];
     let start = Instant::now();
+    // The operator whose relative residual the stats report, where the
+    // solver has not measured it (GMRES on the direct sum ends with it).
     let residual_op;
     match settings.method {
         Method::Gmres => {
@@ -239,7 +241,7 @@ pub fn solve_resistance(
                 stats.far_field = Some(solve.report);
                 stats.force_accuracy = Some(solve.accuracy);
                 loads = solve.loads;
-                residual_op = Operator::Tree(solve.tree);
+                residual_op = Some(Operator::Tree(solve.tree));
             } else {
                 let op = Operator::Direct(DirectMobility::new(p, blocks));
                 stats.far_field = Some(FarFieldReport::exact(reason));
@@ -247,9 +249,13 @@ pub fn solve_resistance(
                 let start = Instant::now();
                 let info = solver::gmres(&op, &pre, velocities, &mut loads, &settings.gmres)?;
                 stats.solve_seconds = start.elapsed().as_secs_f64();
-                (stats.iterations, stats.cycles, stats.residual_history) =
-                    (info.iterations, info.cycles, info.history);
-                residual_op = op;
+                (
+                    stats.iterations,
+                    stats.cycles,
+                    stats.residual_history,
+                    stats.residual,
+                ) = (info.iterations, info.cycles, info.history, info.residual);
+                residual_op = None;
             }
         }
         Method::Lu => {
@@ -261,11 +267,13 @@ pub fn solve_resistance(
             loads = factors.solve(velocities);
             stats.solve_seconds = start.elapsed().as_secs_f64();
             stats.far_field = Some(FarFieldReport::exact("dense matrix: exact pair sums"));
-            residual_op = Operator::Direct(DirectMobility::new(p, blocks));
+            residual_op = Some(Operator::Direct(DirectMobility::new(p, blocks)));
         }
     }
     require_finite(&loads, "forces and torques")?;
-    stats.residual = solver::relative_residual(&residual_op, &loads, velocities);
+    if let Some(op) = residual_op {
+        stats.residual = solver::relative_residual(&op, &loads, velocities);
+    }
     Ok((loads, stats))
 }
 
