@@ -28,8 +28,8 @@
 //!   and cells near each other, by an expansion about their centroids for
 //!   those far apart, so its cost grows like the number of groups squared
 //!   plus N times the near cells' spheres, not like N²; it is factorised
-//!   once (Cholesky, size 3 × groups), the blocks each once, per
-//!   configuration.
+//!   once (Cholesky, size 3 × groups, in single precision where `E`
+//!   allows: [`Factors`]), the blocks each once, per configuration.
 
 mod coarse;
 mod local;
@@ -192,9 +192,7 @@ impl TwoLevel {
         let sums = GroupSums::new(p, &levels, params.separation);
         let top = levels.len() - 1;
         let count = levels[top].len();
-        let coarse = Factors::new(3 * count, |lower: &mut [f64]| {
-            fill_lower(&sums, top, count, lower)
-        });
+        let coarse = Factors::new(&CoarseMatrix { sums, top, count });
         let groups = coarse::of_spheres(levels.pop().expect("one level at least"), of_sphere);
         Self {
             local,
@@ -233,82 +231,138 @@ fn block_members(
     members_of(&block, count)
 }
 
-/// Fills the lower triangle of the coarse matrix `E` of the `count` groups
-/// of level `top` of `sums` (3 × 3 blocks `E_ab`, `a ≥ b`), column-major
-/// in `lower`, its upper triangle untouched: every group's three columns
-/// in parallel. `E_ba = E_abᵀ` (module documentation of `coarse`), so the
-/// lower triangle is the whole of it.
-fn fill_lower(sums: &GroupSums, top: usize, count: usize, lower: &mut [f64]) {
-    let dim = 3 * count;
-    lower
-        .par_chunks_mut(3 * dim)
-        .enumerate()
-        .for_each(|(b, columns)| {
-            for a in b..count {
-                let block = sums.block(top, a, b);
-                for (c, column) in columns.chunks_exact_mut(dim).enumerate() {
-                    for r in 0..3 {
-                        column[3 * a + r] = block[(r, c)];
+/// An element type the coarse matrix is filled and factored in.
+trait Entry: faer::traits::RealField + Copy + Send {
+    /// `x` rounded to this type.
+    fn of(x: f64) -> Self;
+}
+
+impl Entry for f32 {
+    fn of(x: f64) -> Self {
+        x as f32
+    }
+}
+
+impl Entry for f64 {
+    fn of(x: f64) -> Self {
+        x
+    }
+}
+
+/// A symmetric matrix that writes its lower triangle in either precision.
+trait Symmetric: Sync {
+    /// Rows (and columns).
+    fn dim(&self) -> usize;
+    /// Writes the lower triangle, column-major, into `lower` (`dim × dim`),
+    /// its upper triangle untouched.
+    fn fill_lower<T: Entry>(&self, lower: &mut [T]);
+}
+
+/// The coarse matrix `E` of the `count` groups of level `top` of `sums`.
+struct CoarseMatrix<'a> {
+    sums: GroupSums<'a>,
+    top: usize,
+    count: usize,
+}
+
+impl Symmetric for CoarseMatrix<'_> {
+    fn dim(&self) -> usize {
+        3 * self.count
+    }
+
+    /// The 3 × 3 blocks `E_ab`, `a ≥ b`: every group's three columns in
+    /// parallel. `E_ba = E_abᵀ` (module documentation of `coarse`), so the
+    /// lower triangle is the whole of it.
+    fn fill_lower<T: Entry>(&self, lower: &mut [T]) {
+        let dim = self.dim();
+        lower
+            .par_chunks_mut(3 * dim)
+            .enumerate()
+            .for_each(|(b, columns)| {
+                for a in b..self.count {
+                    let block = self.sums.block(self.top, a, b);
+                    for (c, column) in columns.chunks_exact_mut(dim).enumerate() {
+                        for r in 0..3 {
+                            column[3 * a + r] = T::of(block[(r, c)]);
+                        }
                     }
                 }
-            }
-        });
+            });
+    }
 }
 
 /// The factors of the coarse matrix `E`: Cholesky's, as `E` is symmetric
-/// and, summed exactly, positive definite (`M` is, and `Z` has full rank);
-/// with its far blocks expanded it could in principle lose definiteness,
-/// and then partial-pivoting LU serves.
+/// and, summed exactly, positive definite (`M` is, and `Z` has full rank),
+/// computed in single precision where that succeeds: twice the vector
+/// lanes, half the time (0.34 against 0.62–0.74 s at 4425 unknowns on 2
+/// threads, docs/PERFORMANCE_HISTORY.md). The single-precision factor `L̃`,
+/// widened, is kept and applied in double precision, so the coarse solve
+/// is the exact inverse of `L̃ L̃ᵀ = E + ΔE` with
+/// `|ΔE| ≤ γ_{n+1} |L̃| |L̃ᵀ|`, `γ_k = k u / (1 − k u)`, `u = 2⁻²⁴`
+/// (Higham, *Accuracy and Stability of Numerical Algorithms*, Theorem
+/// 10.3): a fixed linear operator, as GMRES with a right preconditioner
+/// needs (rounding the solve itself in single precision would not be), and
+/// a preconditioner needs no more than an inverse of `E` to a few digits:
+/// the coarse correction's error is about `κ(E) ‖ΔE‖ / ‖E‖`. Where single
+/// precision loses definiteness (`E` too ill-conditioned for it), the
+/// factors are double precision's; with its far blocks expanded `E` could
+/// in principle lose definiteness in double precision too, and then
+/// partial-pivoting LU serves.
 enum Factors {
     /// `L` of `E = L Lᵀ`, column-major in the lower triangle of a
     /// `dim × dim` matrix (the upper one zero).
     Cholesky {
         lower: Vec<f64>,
         dim: usize,
+        /// Whether `lower` is a single-precision factor, widened.
+        single: bool,
     },
     Lu(PartialPivLu<f64>),
 }
 
 impl Factors {
-    /// The factors of the symmetric `dim × dim` matrix whose lower triangle
-    /// `fill_lower` writes (column-major). Cholesky's are computed where the
-    /// matrix is, so that `E` (176 MiB at the bound on groups) is held
-    /// once; should it not be definite, the matrix is filled again, its
-    /// upper triangle mirrored, and factored by LU.
-    fn new(dim: usize, fill_lower: impl Fn(&mut [f64])) -> Self {
-        let mut e = vec![0.0; dim * dim];
-        fill_lower(&mut e);
-        let par = get_global_parallelism();
-        let mut scratch = MemBuffer::new(llt::factor::cholesky_in_place_scratch::<f64>(
-            dim,
-            par,
-            Default::default(),
-        ));
-        let definite = llt::factor::cholesky_in_place(
-            MatMut::from_column_major_slice_mut(&mut e, dim, dim),
-            Default::default(),
-            par,
-            MemStack::new(&mut scratch),
-            Default::default(),
-        );
-        if definite.is_ok() {
-            // The factorisation may use the upper triangle as workspace.
-            for (c, column) in e.chunks_exact_mut(dim).enumerate() {
-                column[..c].fill(0.0);
-            }
-            return Self::Cholesky { lower: e, dim };
+    /// The factors of the symmetric matrix `e` (module documentation of
+    /// [`Factors`]). Cholesky's are computed where the matrix is, so that
+    /// `E` (176 MiB in double precision at the bound on groups) is held
+    /// once in the precision it is factored in.
+    fn new(e: &impl Symmetric) -> Self {
+        let dim = e.dim();
+        if let Some(lower) = cholesky::<f32>(e) {
+            let lower = lower.into_iter().map(f64::from).collect();
+            return Self::Cholesky {
+                lower,
+                dim,
+                single: true,
+            };
         }
-        fill_lower(&mut e);
-        let whole = Mat::from_fn(dim, dim, |r, c| e[r.max(c) + dim * r.min(c)]);
-        drop(e);
+        if let Some(lower) = cholesky::<f64>(e) {
+            return Self::Cholesky {
+                lower,
+                dim,
+                single: false,
+            };
+        }
+        let mut lower = vec![0.0; dim * dim];
+        e.fill_lower(&mut lower);
+        let whole = Mat::from_fn(dim, dim, |r, c| lower[r.max(c) + dim * r.min(c)]);
+        drop(lower);
         Self::Lu(whole.partial_piv_lu())
+    }
+
+    /// How `E` was factored, for the summary.
+    fn describe(&self) -> &'static str {
+        match self {
+            Self::Cholesky { single: true, .. } => "Cholesky in single precision",
+            Self::Cholesky { single: false, .. } => "Cholesky",
+            Self::Lu(_) => "LU",
+        }
     }
 
     /// `E⁻¹ b`.
     fn solve(&self, b: &[f64]) -> Vec<f64> {
         let mut x = Mat::from_fn(b.len(), 1, |i, _| b[i]);
         match self {
-            Self::Cholesky { lower, dim } => llt::solve::solve_in_place(
+            Self::Cholesky { lower, dim, .. } => llt::solve::solve_in_place(
                 MatRef::from_column_major_slice(lower, *dim, *dim),
                 x.as_mut(),
                 get_global_parallelism(),
@@ -318,6 +372,34 @@ impl Factors {
         }
         (0..b.len()).map(|i| x[(i, 0)]).collect()
     }
+}
+
+/// `L` of `e = L Lᵀ` in precision `T`, column-major in the lower triangle
+/// of a `dim × dim` matrix (the upper one zero), or `None` if `e` is not
+/// positive definite in that precision.
+fn cholesky<T: Entry>(e: &impl Symmetric) -> Option<Vec<T>> {
+    let dim = e.dim();
+    let mut lower = vec![T::of(0.0); dim * dim];
+    e.fill_lower(&mut lower);
+    let par = get_global_parallelism();
+    let mut scratch = MemBuffer::new(llt::factor::cholesky_in_place_scratch::<T>(
+        dim,
+        par,
+        Default::default(),
+    ));
+    llt::factor::cholesky_in_place(
+        MatMut::from_column_major_slice_mut(&mut lower, dim, dim),
+        Default::default(),
+        par,
+        MemStack::new(&mut scratch),
+        Default::default(),
+    )
+    .ok()?;
+    // The factorisation may use the upper triangle as workspace.
+    for (c, column) in lower.chunks_exact_mut(dim).enumerate() {
+        column[..c].fill(T::of(0.0));
+    }
+    Some(lower)
 }
 
 /// `Zᵀ v`: the sums of the 3-vectors of `v` over the members of every one
@@ -395,7 +477,12 @@ impl std::fmt::Display for ResistancePreconditioner {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
             Self::SelfResistance(_) => write!(f, "self-resistance"),
-            Self::TwoLevel(t) => write!(f, "two-level ({} groups)", t.groups()),
+            Self::TwoLevel(t) => write!(
+                f,
+                "two-level ({} groups, coarse {})",
+                t.groups(),
+                t.coarse.describe()
+            ),
         }
     }
 }
@@ -463,25 +550,61 @@ mod tests {
         assert_eq!(cells, members_of(&of_cell, count));
     }
 
-    /// A positive definite matrix takes Cholesky's factors, a symmetric
-    /// indefinite one (what expanded far blocks could in principle make of
-    /// `E`) LU's, and both solve their system to rounding.
-    #[test]
-    fn coarse_factors_solve_definite_and_indefinite_matrices() {
-        for (diagonal, cholesky) in [(4.0, true), (-1.0, false)] {
-            let entry = |r: usize, c: usize| if r == c { diagonal } else { 1.0 };
-            let factors = Factors::new(3, |lower: &mut [f64]| {
-                for c in 0..3 {
-                    for r in c..3 {
-                        lower[r + 3 * c] = entry(r, c);
-                    }
+    /// A 3 × 3 symmetric matrix from a function of its row and column.
+    struct Small(fn(usize, usize) -> f64);
+
+    impl Symmetric for Small {
+        fn dim(&self) -> usize {
+            3
+        }
+
+        fn fill_lower<T: Entry>(&self, lower: &mut [T]) {
+            for c in 0..3 {
+                for r in c..3 {
+                    lower[r + 3 * c] = T::of((self.0)(r, c));
                 }
-            });
-            assert_eq!(matches!(factors, Factors::Cholesky { .. }), cholesky);
+            }
+        }
+    }
+
+    /// A well-conditioned definite matrix takes single-precision Cholesky
+    /// factors, one definite only in double precision (its two first rows
+    /// differ by 1e-8, which single precision rounds away) double
+    /// precision's, an indefinite one (what expanded far blocks could in
+    /// principle make of `E`) LU's. Each solves its system to the backward
+    /// error of its factorisation: `|b − E x| ≤ γ |E| |x|` row by row, with
+    /// `γ` some units of the rounding of the precision factored in (2⁻²⁴,
+    /// 2⁻⁵³) for these three unknowns.
+    #[test]
+    fn coarse_factors_solve_in_the_precision_the_matrix_allows() {
+        let well: fn(usize, usize) -> f64 = |r, c| if r == c { 4.0 } else { 1.0 };
+        let near_singular: fn(usize, usize) -> f64 = |r, c| match (r.min(c), r.max(c)) {
+            (0, 1) => 1.0 - 1e-8,
+            (2, 2) => 3.0,
+            (a, b) if a == b => 1.0,
+            _ => 0.0,
+        };
+        let indefinite: fn(usize, usize) -> f64 = |r, c| if r == c { -1.0 } else { 1.0 };
+        for (entry, kind, rounding) in [
+            (well, "single", 1e-6),
+            (near_singular, "double", 1e-15),
+            (indefinite, "LU", 1e-15),
+        ] {
+            let factors = Factors::new(&Small(entry));
+            let chosen = match factors {
+                Factors::Cholesky { single: true, .. } => "single",
+                Factors::Cholesky { single: false, .. } => "double",
+                Factors::Lu(_) => "LU",
+            };
+            assert_eq!(chosen, kind);
             let x = factors.solve(&[1.0, 2.0, 3.0]);
             for r in 0..3 {
                 let row: f64 = (0..3).map(|c| entry(r, c) * x[c]).sum();
-                assert!((row - (r + 1) as f64).abs() < 1e-13, "{row}");
+                let scale: f64 = (0..3).map(|c| (entry(r, c) * x[c]).abs()).sum();
+                assert!(
+                    (row - (r + 1) as f64).abs() <= rounding * scale,
+                    "{kind}: row {r}: {row} (scale {scale})"
+                );
             }
         }
     }
