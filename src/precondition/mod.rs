@@ -322,27 +322,31 @@ enum Factors {
 
 impl Factors {
     /// The factors of the symmetric matrix `e` (module documentation of
-    /// [`Factors`]). Cholesky's are computed where the matrix is, so that
-    /// `E` (176 MiB in double precision at the bound on groups) is held
-    /// once in the precision it is factored in.
+    /// [`Factors`]). Cholesky's are computed where the matrix is, and the
+    /// single-precision matrix takes the first half of the double-precision
+    /// one's memory, so that `E` (176 MiB in double precision at the bound on
+    /// groups) is held once.
     fn new(e: &impl Symmetric) -> Self {
         let dim = e.dim();
-        if let Some(lower) = cholesky::<f32>(e) {
-            let lower = lower.into_iter().map(f64::from).collect();
+        let mut lower = vec![0.0; dim * dim];
+        let single = &mut bytemuck::cast_slice_mut::<f64, f32>(&mut lower)[..dim * dim];
+        e.fill_lower(single);
+        if cholesky_in_place(single, dim) {
+            widen_in_place(&mut lower, dim * dim);
             return Self::Cholesky {
                 lower,
                 dim,
                 single: true,
             };
         }
-        if let Some(lower) = cholesky::<f64>(e) {
+        e.fill_lower(&mut lower);
+        if cholesky_in_place(&mut lower, dim) {
             return Self::Cholesky {
                 lower,
                 dim,
                 single: false,
             };
         }
-        let mut lower = vec![0.0; dim * dim];
         e.fill_lower(&mut lower);
         let whole = Mat::from_fn(dim, dim, |r, c| lower[r.max(c) + dim * r.min(c)]);
         drop(lower);
@@ -374,32 +378,42 @@ impl Factors {
     }
 }
 
-/// `L` of `e = L Lᵀ` in precision `T`, column-major in the lower triangle
-/// of a `dim × dim` matrix (the upper one zero), or `None` if `e` is not
-/// positive definite in that precision.
-fn cholesky<T: Entry>(e: &impl Symmetric) -> Option<Vec<T>> {
-    let dim = e.dim();
-    let mut lower = vec![T::of(0.0); dim * dim];
-    e.fill_lower(&mut lower);
+/// Overwrites the lower triangle of the `dim × dim` matrix `lower`
+/// (column-major) with `L` of its `L Lᵀ` and zeroes its upper triangle;
+/// `false` if the matrix is not positive definite in precision `T`.
+fn cholesky_in_place<T: Entry>(lower: &mut [T], dim: usize) -> bool {
     let par = get_global_parallelism();
     let mut scratch = MemBuffer::new(llt::factor::cholesky_in_place_scratch::<T>(
         dim,
         par,
         Default::default(),
     ));
-    llt::factor::cholesky_in_place(
-        MatMut::from_column_major_slice_mut(&mut lower, dim, dim),
+    let definite = llt::factor::cholesky_in_place(
+        MatMut::from_column_major_slice_mut(lower, dim, dim),
         Default::default(),
         par,
         MemStack::new(&mut scratch),
         Default::default(),
-    )
-    .ok()?;
+    );
     // The factorisation may use the upper triangle as workspace.
     for (c, column) in lower.chunks_exact_mut(dim).enumerate() {
         column[..c].fill(T::of(0.0));
     }
-    Some(lower)
+    definite.is_ok()
+}
+
+/// Widens the `count` single-precision numbers that fill the first half of
+/// `buffer`'s bytes to the `count` double-precision numbers of `buffer`, in
+/// place: from the last, so that every number is read before its bytes are
+/// written over (number `k` is written over the bytes of numbers `2k` and
+/// `2k + 1`, which are read first for every `k ≥ 1`).
+fn widen_in_place(buffer: &mut [f64], count: usize) {
+    let bytes: &mut [u8] = bytemuck::cast_slice_mut(buffer);
+    for k in (0..count).rev() {
+        let single: [u8; 4] = bytes[4 * k..4 * k + 4].try_into().expect("four bytes");
+        let double = f64::from(f32::from_ne_bytes(single));
+        bytes[8 * k..8 * k + 8].copy_from_slice(&double.to_ne_bytes());
+    }
 }
 
 /// `Zᵀ v`: the sums of the 3-vectors of `v` over the members of every one
