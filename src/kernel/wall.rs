@@ -79,14 +79,15 @@ pub struct Coupling<T> {
     pub lift: T,
 }
 
-/// The powers `1/ρ, 1/ρ³, …, 1/ρ⁹` of the image distance, and `H`, `H²`.
+/// The powers `1/ρ, 1/ρ³, 1/ρ⁵, 1/ρ⁷` of the image distance, `t = 1/ρ²`,
+/// and `H`, `H²`.
 #[derive(Clone, Copy)]
 struct Powers<T> {
     p1: T,
     p3: T,
     p5: T,
     p7: T,
-    p9: T,
+    t: T,
     h: T,
     h2: T,
 }
@@ -98,17 +99,16 @@ impl<T: Real> Powers<T> {
         let h2 = h * h;
         let rho2 = g.rx.mul_add(g.rx, g.ry.mul_add(g.ry, h2));
         let p1 = rho2.inv_sqrt();
-        let inv2 = p1 * p1;
-        let p3 = p1 * inv2;
-        let p5 = p3 * inv2;
-        let p7 = p5 * inv2;
-        let p9 = p7 * inv2;
+        let t = p1 * p1;
+        let p3 = p1 * t;
+        let p5 = p3 * t;
+        let p7 = p5 * t;
         Self {
             p1,
             p3,
             p5,
             p7,
-            p9,
+            t,
             h,
             h2,
         }
@@ -145,19 +145,37 @@ fn c<T: Real>(x: f64) -> T {
 /// `hz, zh = 3(h_j − h_i) p₃/4 ∓ 9Hh_ih_j p₅/2`; and the product of both
 /// Laplacians `iso = p₅/2 − 5H²p₇/2`, `zz = −2p₅ + 35H²p₇/2 − 35H⁴p₉/2`,
 /// `hh = −5p₇/2 + 35H²p₉/2`, `hz = −zh = 15Hp₇/2 − 35H³p₉/2`. Summed with
-/// the radii they depend on the pair only through `h_ih_j`, `h_j − h_i`,
-/// `a_i² ± a_j²`, `a_i²a_j²` and `Q = a_i²h_j + a_j²h_i`, which is how they
-/// are evaluated here (the fewest operations per pair).
+/// the radii they depend on the pair only through `h_ih_j`,
+/// `S = a_i² + a_j²`, `D = a_i² − a_j²`, `K = a_i²a_j²` and
+/// `Q = a_i²h_j + a_j²h_i`: polynomials in `t = 1/ρ²`,
+///
+/// ```text
+/// iso = p₁ [−3/4 − t (3h_ih_j/2 + S/4) + t² (3HQ/2 + K/2) − 5t³H²K/2],
+/// hh  = p₃ [−3/4 + t (9h_ih_j/2 + 3S/4) − t² (15HQ/2 + 5K/2) + 35t³H²K/2],
+/// ```
+///
+/// and the other three most cheaply through what is left of them beside
+/// `hh R R̄ᵀ`, `R = r_h + Hẑ` and `R̄ = r_h − Hẑ` (the coefficients of `ẑ v_z`,
+/// `r_h v_z` and `ẑ (r_h·v)` in it are `−H² hh`, `−H hh` and `H hh`; the
+/// sums lose their highest powers of `t`):
+///
+/// ```text
+/// zz + H² hh = p₃ [3h_ih_j − 3H²/2 + t (3H²S/2 − 6HQ − 2K) + 15t²H²K],
+/// hz + H hh  = −3h_i p₃ (1 − D t)/2 + 5p₇HK,
+/// zh − H hh  =  3h_j p₃ (1 + D t)/2 − 5p₇HK,
+/// ```
+///
+/// the fewest operations per pair (evaluated by Horner's rule).
 #[inline(always)]
 fn translation<T: Real>(g: &WallPair<T>, p: &Powers<T>) -> Axisymmetric<T> {
     let Powers {
         p1,
         p3,
-        p5,
         p7,
-        p9,
+        t,
         h,
         h2,
+        ..
     } = *p;
     let hh = g.hi * g.hj;
     let sum = g.ai2 + g.aj2;
@@ -165,27 +183,33 @@ fn translation<T: Real>(g: &WallPair<T>, p: &Powers<T>) -> Axisymmetric<T> {
     let k = g.ai2 * g.aj2;
     let q = g.ai2.mul_add(g.hj, g.aj2 * g.hi);
     let hq = h * q;
-    let hk = h * k;
     let h2k = h2 * k;
-    // hz and zh share `even` and differ in the sign of `odd`.
-    let even = c::<T>(0.75) * ((g.hj - g.hi) * p3 + h * difference * p5);
-    let odd = p5 * (c::<T>(4.5) * h * hh + c::<T>(1.5) * q) - p7 * c::<T>(7.5) * (h * hq + hk)
-        + p9 * c::<T>(17.5) * h * h2k;
+    let iso = {
+        let third = c::<T>(1.5).mul_add(hq, c::<T>(0.5) * k);
+        let second = c::<T>(-1.5).mul_add(hh, c::<T>(-0.25) * sum);
+        let inner = (c::<T>(-2.5) * h2k).mul_add(t, third);
+        p1 * inner.mul_add(t, second).mul_add(t, c::<T>(-0.75))
+    };
+    let offset = {
+        let second = c::<T>(4.5).mul_add(hh, c::<T>(0.75) * sum);
+        let third = c::<T>(-7.5).mul_add(hq, c::<T>(-2.5) * k);
+        let inner = (c::<T>(17.5) * h2k).mul_add(t, third);
+        p3 * inner.mul_add(t, second).mul_add(t, c::<T>(-0.75))
+    };
+    let vertical = {
+        let first = c::<T>(3.0).mul_add(hh, c::<T>(-1.5) * h2);
+        let second = (c::<T>(1.5) * h2).mul_add(sum, c::<T>(-6.0).mul_add(hq, c::<T>(-2.0) * k));
+        p3 * (c::<T>(15.0) * h2k).mul_add(t, second).mul_add(t, first)
+    };
+    let w = c::<T>(5.0) * p7 * h * k;
+    let horizontal = (c::<T>(-1.5) * g.hi * p3).mul_add((-difference).mul_add(t, c::<T>(1.0)), w);
+    let upward = (c::<T>(1.5) * g.hj * p3).mul_add(difference.mul_add(t, c::<T>(1.0)), -w);
     Axisymmetric {
-        iso: c::<T>(-0.75) * p1 - p3 * (c::<T>(1.5) * hh + c::<T>(0.25) * sum)
-            + p5 * (c::<T>(1.5) * hq + c::<T>(0.5) * k)
-            - p7 * c::<T>(2.5) * h2k,
-        zz: p3 * (c::<T>(3.0) * hh - c::<T>(0.75) * h2)
-            + p5 * (h2 * (c::<T>(0.75) * sum - c::<T>(4.5) * hh)
-                - c::<T>(6.0) * hq
-                - c::<T>(2.0) * k)
-            + p7 * (c::<T>(7.5) * h2 * hq + c::<T>(17.5) * h2k)
-            - p9 * c::<T>(17.5) * h2 * h2k,
-        hh: c::<T>(-0.75) * p3 + p5 * (c::<T>(4.5) * hh + c::<T>(0.75) * sum)
-            - p7 * (c::<T>(7.5) * hq + c::<T>(2.5) * k)
-            + p9 * c::<T>(17.5) * h2k,
-        hz: even - odd,
-        zh: even + odd,
+        iso,
+        zz: (-h2).mul_add(offset, vertical),
+        hh: offset,
+        hz: (-h).mul_add(offset, horizontal),
+        zh: h.mul_add(offset, upward),
     }
 }
 
