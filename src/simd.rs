@@ -54,6 +54,24 @@ pub trait Vector: Real {
     fn store(self) -> [f64; WIDTH];
     /// The sum of the lanes, in a fixed order.
     fn sum(self) -> f64;
+
+    /// Three vectors from memory: a block's three components. Written out,
+    /// not by `array::map`, whose closure is compiled without the vector
+    /// features and so calls the load intrinsic instead of inlining it.
+    #[inline(always)]
+    fn load3(values: &[[f64; WIDTH]; 3]) -> [Self; 3] {
+        [
+            Self::load(&values[0]),
+            Self::load(&values[1]),
+            Self::load(&values[2]),
+        ]
+    }
+
+    /// Three vectors back in memory (written out as [`Self::load3`] is).
+    #[inline(always)]
+    fn store3(v: [Self; 3]) -> [[f64; WIDTH]; 3] {
+        [v[0].store(), v[1].store(), v[2].store()]
+    }
 }
 
 /// Eight f64 lanes in plain Rust: the portable fallback.

@@ -158,7 +158,7 @@ fn kernel_blocks(xi: [f64; 3], ai: f64, xj: [f64; 3], aj: f64) -> [[[f64; 3]; 3]
         ai2: ai * ai,
         aj2: aj * aj,
     };
-    wall_blocks::<f64, true>(&g).matrices(rx, ry)
+    wall_blocks::<f64, true, false>(&g).matrices(rx, ry)
 }
 
 /// The test's Blake tensor satisfies no slip: `G_S + G^im = 0` on the
@@ -294,6 +294,16 @@ fn grand_mobility_with_a_floor_is_symmetric_positive_definite() {
     assert!(overlaps > 30, "case 1 should overlap: {overlaps} pairs");
 }
 
+/// `n` unit spheres above a floor at 0, as [`spheres_above_floor`] places
+/// them: one radius, so the direct sum takes the shorter equal-radii form
+/// of the floor's blocks (src/kernel/wall.rs), against the dense matrix's
+/// general one.
+fn unit_spheres_above_floor(seed: u64, n: usize, side: f64) -> Particles {
+    let p = spheres_above_floor(seed, n, side, 0.0, 0.0);
+    Particles::from_spheres((0..n).map(|k| ([p.x[k], p.y[k], p.z[k] - p.radius[k] + 1.0], 1.0)))
+        .in_domain(Domain::Floor { z: 0.0 })
+}
+
 /// `p` with its first `count` spheres lowered into the floor by 30% of
 /// their radius.
 fn sunk(mut p: Particles, count: usize) -> Particles {
@@ -308,7 +318,9 @@ fn sunk(mut p: Particles, count: usize) -> Particles {
 /// translation and rotation, spheres apart, overlapping each other, and
 /// overlapping the floor (damped: docs/MODEL.md §11), in clouds of one
 /// strip and of several (the direct sum evaluates the pairs of two strips
-/// of 128 spheres both ways at once, src/operator/mutual.rs). The two add the same
+/// of 128 spheres both ways at once, src/operator/mutual.rs), with radii
+/// unequal and equal (the monolayer, and the last case: the shorter form
+/// of the blocks). The two add the same
 /// terms in different orders, N terms of relative rounding ~1e-16 each:
 /// 1e-12 as for free space (tests/operator_consistency.rs).
 #[test]
@@ -319,8 +331,9 @@ fn direct_sum_with_a_floor_matches_the_dense_matrix() {
         sunk(spheres_above_floor(6, 50, 10.0, 0.0, 0.0), 5),
         monolayer(5),
         sunk(spheres_above_floor(8, 300, 20.0, 0.0, 0.0), 40),
+        sunk(unit_spheres_above_floor(9, 300, 20.0), 40),
     ];
-    for case in [2, 4] {
+    for case in [2, 4, 5] {
         let damped = cases[case].wall_heights().expect("floor").1;
         assert!(
             damped.iter().any(|&d| d < 1.0),

@@ -227,20 +227,158 @@ fn rotation<T: Real>(p: &Powers<T>) -> Axisymmetric<T> {
     }
 }
 
-/// The angular velocity of a target from a force on a source at height
-/// `s` of radius squared `a2`, `½ ∇ₓ × (1 + a²/6 ∇ᵧ²) G^im`.
+/// The translation block of a pair of equal radii `a_i = a_j = a`: the
+/// polynomials of [`translation`] at `S = 2a²`, `D = 0`, `K = a⁴` and
+/// `Q = a²H`,
+///
+/// ```text
+/// iso = p₁ [−3/4 − t (3h_ih_j/2 + a²/2) + t² (3a²H²/2 + a⁴/2) − 5t³a⁴H²/2],
+/// hh  = p₃ [−3/4 + t (9h_ih_j/2 + 3a²/2) − t² (15a²H²/2 + 5a⁴/2) + 35t³a⁴H²/2],
+/// zz + H² hh = p₃ [3h_ih_j − 3H²/2 − t (3a²H² + 2a⁴) + 15t²a⁴H²],
+/// hz + H hh  = −3h_i p₃/2 + 5p₇a⁴H,   zh − H hh = 3h_j p₃/2 − 5p₇a⁴H,
+/// ```
+///
+/// whose coefficients are each one operation on `H²` and constants of the
+/// target (about 30 operations a pair against 50).
 #[inline(always)]
-fn spin_from_force<T: Real>(p: &Powers<T>, s: T, a2: T) -> Coupling<T> {
+fn translation_equal_radii<T: Real>(g: &WallPair<T>, p: &Powers<T>) -> Axisymmetric<T> {
     let Powers {
-        p3, p5, p7, h, h2, ..
+        p1,
+        p3,
+        p7,
+        t,
+        h,
+        h2,
+        ..
     } = *p;
-    Coupling {
-        spin: c::<T>(0.75) * (h + s) * p3 - c::<T>(2.25) * h2 * s * p5
-            + a2 * (c::<T>(3.75) * h * h2 * p7 - c::<T>(2.25) * h * p5),
-        shear: c::<T>(2.25) * s * p5 - a2 * c::<T>(3.75) * h * p7,
-        tilt: c::<T>(-0.75) * p3 - c::<T>(4.5) * h * s * p5
-            + a2 * (c::<T>(7.5) * h2 * p7 - c::<T>(1.5) * p5),
-        lift: c::<T>(0.75) * p3,
+    let a2 = g.ai2;
+    let a4 = a2 * a2;
+    let hh = g.hi * g.hj;
+    let iso = {
+        let second = c::<T>(-1.5).mul_add(hh, c::<T>(-0.5) * a2);
+        let third = (c::<T>(1.5) * a2).mul_add(h2, c::<T>(0.5) * a4);
+        let fourth = (c::<T>(-2.5) * a4) * h2;
+        p1 * fourth
+            .mul_add(t, third)
+            .mul_add(t, second)
+            .mul_add(t, c::<T>(-0.75))
+    };
+    let offset = {
+        let second = c::<T>(4.5).mul_add(hh, c::<T>(1.5) * a2);
+        let third = (c::<T>(-7.5) * a2).mul_add(h2, c::<T>(-2.5) * a4);
+        let fourth = (c::<T>(17.5) * a4) * h2;
+        p3 * fourth
+            .mul_add(t, third)
+            .mul_add(t, second)
+            .mul_add(t, c::<T>(-0.75))
+    };
+    let vertical = {
+        let first = c::<T>(3.0).mul_add(hh, c::<T>(-1.5) * h2);
+        let second = (c::<T>(-3.0) * a2).mul_add(h2, c::<T>(-2.0) * a4);
+        let third = (c::<T>(15.0) * a4) * h2;
+        p3 * third.mul_add(t, second).mul_add(t, first)
+    };
+    let w = (c::<T>(5.0) * a4) * h * p7;
+    let horizontal = (c::<T>(-1.5) * g.hi).mul_add(p3, w);
+    let upward = (c::<T>(1.5) * g.hj).mul_add(p3, -w);
+    Axisymmetric {
+        iso,
+        zz: (-h2).mul_add(offset, vertical),
+        hh: offset,
+        hz: (-h).mul_add(offset, horizontal),
+        zh: h.mul_add(offset, upward),
+    }
+}
+
+/// The angular velocity of target `i` from a force on source `j`, and of
+/// `j` from a force on `i` (each with the roles exchanged: the source's
+/// height `s` and radius squared `a²`), `½ ∇ₓ × (1 + a²/6 ∇ᵧ²) G^im`:
+///
+/// ```text
+/// shear = 9s p₅/4 − 15a²H p₇/4,           lift = 3p₃/4,
+/// spin  = 3(H + s) p₃/4 − 9a²H p₅/4 − H² shear,
+/// tilt  = −3p₃/4 − 3a² p₅/2 − 2H shear,
+/// ```
+///
+/// (spin and tilt by the identities that cancel their `s p₅` and `a² p₇`
+/// terms against `shear`: `spin = 3(H+s)p₃/4 − 9H²s p₅/4 + a²(15H³p₇/4 −
+/// 9Hp₅/4)` and `tilt = −3p₃/4 − 9Hs p₅/2 + a²(15H²p₇/2 − 3p₅/2)`
+/// expanded). With `EQUAL_RADII` the radius's terms are the same for both.
+#[inline(always)]
+fn couplings<T: Real, const EQUAL_RADII: bool>(
+    g: &WallPair<T>,
+    p: &Powers<T>,
+) -> (Coupling<T>, Coupling<T>) {
+    let shared = CouplingFactors::of(p);
+    let of_target = shared.radius_terms(g.ai2);
+    let of_source = if EQUAL_RADII {
+        of_target
+    } else {
+        shared.radius_terms(g.aj2)
+    };
+    (
+        shared.coupling(g.hj, of_source),
+        shared.coupling(g.hi, of_target),
+    )
+}
+
+/// What the two couplings of a pair share (methods, not closures: all of
+/// it must inline into the vector-feature caller).
+#[derive(Clone, Copy)]
+struct CouplingFactors<T> {
+    lift: T,
+    per_height: T,
+    shear_radius: T,
+    spin_radius: T,
+    tilt_radius: T,
+    h: T,
+    twice_h: T,
+    h2: T,
+}
+
+/// The terms of [`couplings`] of a sphere's radius: `−15a²H p₇/4`,
+/// `−9a²H p₅/4` and `−3p₃/4 − 3a² p₅/2`.
+#[derive(Clone, Copy)]
+struct RadiusTerms<T> {
+    shear: T,
+    spin: T,
+    tilt: T,
+}
+
+impl<T: Real> CouplingFactors<T> {
+    #[inline(always)]
+    fn of(p: &Powers<T>) -> Self {
+        Self {
+            lift: c::<T>(0.75) * p.p3,
+            per_height: c::<T>(2.25) * p.p5,
+            shear_radius: c::<T>(3.75) * p.h * p.p7,
+            spin_radius: c::<T>(2.25) * p.h * p.p5,
+            tilt_radius: c::<T>(1.5) * p.p5,
+            h: p.h,
+            twice_h: p.h + p.h,
+            h2: p.h2,
+        }
+    }
+
+    #[inline(always)]
+    fn radius_terms(&self, a2: T) -> RadiusTerms<T> {
+        RadiusTerms {
+            shear: -(self.shear_radius * a2),
+            spin: -(self.spin_radius * a2),
+            tilt: -self.tilt_radius.mul_add(a2, self.lift),
+        }
+    }
+
+    /// The coupling of a source at height `s` with the terms `r` of its radius.
+    #[inline(always)]
+    fn coupling(&self, s: T, r: RadiusTerms<T>) -> Coupling<T> {
+        let shear = self.per_height.mul_add(s, r.shear);
+        Coupling {
+            spin: (-self.h2).mul_add(shear, (self.h + s).mul_add(self.lift, r.spin)),
+            shear,
+            tilt: (-self.twice_h).mul_add(shear, r.tilt),
+            lift: self.lift,
+        }
     }
 }
 
@@ -258,11 +396,19 @@ pub struct WallBlocks<T> {
 }
 
 /// The wall correction of target `i` and source `j` (docs/MODEL.md §11):
-/// translation alone, or every block with `ROTATION`.
+/// translation alone, or every block with `ROTATION`; with `EQUAL_RADII`
+/// for a pair of equal radii in fewer operations (`g.ai2` is taken for
+/// both).
 #[inline(always)]
-pub fn wall_blocks<T: Real, const ROTATION: bool>(g: &WallPair<T>) -> WallBlocks<T> {
+pub fn wall_blocks<T: Real, const ROTATION: bool, const EQUAL_RADII: bool>(
+    g: &WallPair<T>,
+) -> WallBlocks<T> {
     let p = Powers::of(g);
-    let tt = translation(g, &p);
+    let tt = if EQUAL_RADII {
+        translation_equal_radii(g, &p)
+    } else {
+        translation(g, &p)
+    };
     if !ROTATION {
         let zero = c::<T>(0.0);
         let none = Coupling {
@@ -287,10 +433,10 @@ pub fn wall_blocks<T: Real, const ROTATION: bool>(g: &WallPair<T>) -> WallBlocks
     }
     // tr(i, j) = rt(j, i)ᵀ: the source's coupling with r_h and q reversed,
     // transposed: (spin, shear, tilt, lift) → (−spin, shear, −lift, −tilt).
-    let back = spin_from_force(&p, g.hi, g.ai2);
+    let (rt, back) = couplings::<T, EQUAL_RADII>(g, &p);
     WallBlocks {
         tt,
-        rt: spin_from_force(&p, g.hj, g.aj2),
+        rt,
         tr: Coupling {
             spin: -back.spin,
             shear: back.shear,
@@ -371,7 +517,7 @@ pub fn field_velocity_above_floor(d: [f64; 3], h: f64, hj: f64, aj: f64, f: [f64
         aj2: aj * aj,
     };
     let mut u = [0.0; 3];
-    wall_blocks::<f64, false>(&g)
+    wall_blocks::<f64, false, false>(&g)
         .tt
         .add_to(d[0], d[1], f, &mut u);
     u
@@ -419,7 +565,7 @@ mod tests {
                 ai2: a * a,
                 aj2: a * a,
             };
-            let m = wall_blocks::<f64, true>(&g).matrices(0.0, 0.0);
+            let m = wall_blocks::<f64, true, false>(&g).matrices(0.0, 0.0);
             let [tt, tr, rt, rr] = m;
             let close = |x: f64, y: f64| (x - y).abs() <= 1e-14 * y.abs().max(1.0 / a.powi(3));
             let free_t = 1.0 / a;
@@ -478,6 +624,43 @@ mod tests {
         }
     }
 
+    /// The blocks of a pair of equal radii by the shorter polynomials are
+    /// those of the general ones, every block, at separations from the
+    /// self term to far away and heights from touching the floor up. Both
+    /// are short sums of terms of the block's size: 1e-13 of the largest
+    /// entry is a few hundred roundings.
+    #[test]
+    fn equal_radii_take_the_general_blocks() {
+        for a in [1.0, 0.4, 2.5] {
+            for (rx, ry, hi, hj) in [
+                (0.0, 0.0, 1.0, 1.0),
+                (0.3, -2.1, 1.2, 4.0),
+                (-7.0, 5.5, 9.0, 1.1),
+                (40.0, 3.0, 2.0, 30.0),
+            ] {
+                let (hi, hj) = (a * hi, a * hj);
+                let g = WallPair {
+                    rx,
+                    ry,
+                    hi,
+                    hj,
+                    ai2: a * a,
+                    aj2: a * a,
+                };
+                let general = wall_blocks::<f64, true, false>(&g).matrices(rx, ry);
+                let equal = wall_blocks::<f64, true, true>(&g).matrices(rx, ry);
+                for (m, e) in general.iter().zip(&equal) {
+                    let scale = m.iter().flatten().fold(0.0_f64, |s, v| s.max(v.abs()));
+                    for (x, y) in m.iter().flatten().zip(e.iter().flatten()) {
+                        assert!((x - y).abs() <= 1e-13 * scale, "{m:?} {e:?}");
+                    }
+                }
+                let translation = wall_blocks::<f64, false, true>(&g).tt;
+                assert_eq!(translation, wall_blocks::<f64, true, true>(&g).tt);
+            }
+        }
+    }
+
     /// Reciprocity: the wall blocks of (i, j) are those of (j, i)
     /// transposed, for unequal radii and heights, off the symmetry axis.
     #[test]
@@ -500,11 +683,13 @@ mod tests {
             ai2: aj * aj,
             aj2: ai * ai,
         };
-        let [tt, tr, rt, rr] = wall_blocks::<f64, true>(&ij).matrices(rx, ry);
-        let [tt2, tr2, rt2, rr2] = wall_blocks::<f64, true>(&ji).matrices(-rx, -ry);
+        let [tt, tr, rt, rr] = wall_blocks::<f64, true, false>(&ij).matrices(rx, ry);
+        let [tt2, tr2, rt2, rr2] = wall_blocks::<f64, true, false>(&ji).matrices(-rx, -ry);
         // And the blocks of (j, i) from those of (i, j) as the direct
         // sum's pairs evaluated both ways at once take them.
-        let [tt3, tr3, rt3, rr3] = wall_blocks::<f64, true>(&ij).transposed().matrices(rx, ry);
+        let [tt3, tr3, rt3, rr3] = wall_blocks::<f64, true, false>(&ij)
+            .transposed()
+            .matrices(rx, ry);
         for r in 0..3 {
             for col in 0..3 {
                 assert!((tt[r][col] - tt2[col][r]).abs() < 1e-15);

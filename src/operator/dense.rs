@@ -160,9 +160,9 @@ fn add_wall_columns(
             aj2: aj * aj,
         };
         let [tt, tr, rt, rr] = if blocks.rotation() {
-            wall_blocks::<f64, true>(&pair).matrices(rx, ry)
+            wall_blocks::<f64, true, false>(&pair).matrices(rx, ry)
         } else {
-            wall_blocks::<f64, false>(&pair).matrices(rx, ry)
+            wall_blocks::<f64, false, false>(&pair).matrices(rx, ry)
         };
         let (upper, lower) = if torque { (tr, rr) } else { (tt, rt) };
         let scale = wall.damping[i] * wall.damping[j];

@@ -186,10 +186,15 @@ impl<V: Vector> Accumulator<V> {
         }
     }
 
-    /// The lanes summed: the velocity and the angular velocity.
+    /// The lanes summed: the velocity and the angular velocity (written
+    /// out, as [`Vector::load3`] is, to inline into the vector code).
     #[inline(always)]
     pub(super) fn sums(&self) -> ([f64; 3], [f64; 3]) {
-        (self.u.map(V::sum), self.w.map(V::sum))
+        let (u, w) = (&self.u, &self.w);
+        (
+            [u[0].sum(), u[1].sum(), u[2].sum()],
+            [w[0].sum(), w[1].sum(), w[2].sum()],
+        )
     }
 }
 
@@ -206,7 +211,7 @@ impl<V: Real> Target<V> {
     #[inline(always)]
     pub(super) fn at(x: [f64; 3], a: f64) -> Self {
         Self {
-            x: x.map(V::splat),
+            x: [V::splat(x[0]), V::splat(x[1]), V::splat(x[2])],
             a: V::splat(a),
             a2: V::splat(a * a),
         }
@@ -270,8 +275,8 @@ pub(super) fn accumulate_each<V: Vector, const ROTATION: bool, const L: usize>(
         let pairs = far_pairs(target, s);
         for ((u, w), loads) in sums.iter_mut().zip(&loads) {
             let load = &loads[b];
-            let f = load.f.each_ref().map(V::load);
-            let t = ROTATION.then(|| load.t.each_ref().map(V::load));
+            let f = V::load3(&load.f);
+            let t = ROTATION.then(|| V::load3(&load.t));
             add_far::<V, ROTATION, false>(&pairs, f, t, u, w);
         }
     }
@@ -427,7 +432,7 @@ fn targets<V: Vector, const ROTATION: bool>(
         if let Some(wall) = &op.wall {
             for (k, a) in acc.iter_mut().enumerate().take(count) {
                 let target = WallTarget::of(p, first + k, wall.heights[first + k]);
-                accumulate_wall::<V, ROTATION>(&wall.blocks, loads, &target, a);
+                accumulate_wall::<V, ROTATION>(wall.images(), loads, &target, a);
             }
         }
     }
@@ -519,7 +524,7 @@ impl DirectMobility {
         let rotation = self.blocks.rotation();
         let sources = mutual::Sources {
             blocks: &self.sources,
-            wall: self.wall.as_ref().map(|w| &w.blocks[..]),
+            wall: self.wall.as_ref().map(|w| w.images()),
             loads: &scratch.loads,
         };
         mutual::far_sums(sources, n, &mut scratch.strips, rotation);

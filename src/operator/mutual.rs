@@ -27,7 +27,7 @@
 use super::direct::{
     Accumulator, LoadBlock, SourceBlock, Target, TargetSums, accumulate, add_far, far_pairs,
 };
-use super::wall_sum::{WallSourceBlock, WallTarget, accumulate_wall, add_wall_both_ways};
+use super::wall_sum::{Images, WallTarget, accumulate_wall, add_wall_both_ways};
 use crate::simd::{Vector, WIDTH, dispatched};
 use rayon::prelude::*;
 
@@ -54,9 +54,9 @@ pub(super) struct StripSums {
 
 /// Velocities and angular velocities of [`WIDTH`] sources.
 #[derive(Clone, Copy, Default)]
-struct VelocityBlock {
-    u: [[f64; WIDTH]; 3],
-    w: [[f64; WIDTH]; 3],
+pub(super) struct VelocityBlock {
+    pub(super) u: [[f64; WIDTH]; 3],
+    pub(super) w: [[f64; WIDTH]; 3],
 }
 
 impl StripSums {
@@ -124,7 +124,7 @@ fn round(count: usize, r: usize) -> Vec<(usize, usize)> {
 #[derive(Clone, Copy)]
 pub(super) struct Sources<'a> {
     pub(super) blocks: &'a [SourceBlock],
-    pub(super) wall: Option<&'a [WallSourceBlock]>,
+    pub(super) wall: Option<Images<'a>>,
     pub(super) loads: &'a [LoadBlock],
 }
 
@@ -135,7 +135,7 @@ impl<'a> Sources<'a> {
         let range = start..(start + BLOCKS_PER_STRIP).min(self.blocks.len());
         Self {
             blocks: &self.blocks[range.clone()],
-            wall: self.wall.map(|w| &w[range.clone()]),
+            wall: self.wall.map(|w| w.slice(range.clone())),
             loads: &self.loads[range],
         }
     }
@@ -211,7 +211,7 @@ fn own_strip_of<V: Vector, const ROTATION: bool>(
             let mut acc = Accumulator::zero();
             accumulate::<V, ROTATION>(sources.blocks, sources.loads, &target, &mut acc);
             if let Some(wall) = sources.wall {
-                let target = WallTarget::of_lane(&wall[k / WIDTH], l);
+                let target = WallTarget::of_lane(&wall.blocks[k / WIDTH], l);
                 accumulate_wall::<V, ROTATION>(wall, sources.loads, &target, &mut acc);
             }
             (sums.u, sums.w) = acc.sums();
@@ -266,37 +266,21 @@ fn tile_of<V: Vector, const ROTATION: bool>(tile: Tile) {
         let mut acc = Accumulator::<V>::zero();
         for (k, (s, load)) in blocks.iter().zip(loads).enumerate() {
             let pairs = far_pairs(&target, s);
-            let f = load.f.each_ref().map(V::load);
-            let t = ROTATION.then(|| load.t.each_ref().map(V::load));
+            let f = V::load3(&load.f);
+            let t = ROTATION.then(|| V::load3(&load.t));
             add_far::<V, ROTATION, false>(&pairs, f, t, &mut acc.u, &mut acc.w);
             let out = &mut given[k];
-            let mut u = out.u.each_ref().map(V::load);
-            let mut w = out.w.each_ref().map(V::load);
+            let mut u = V::load3(&out.u);
+            let mut w = V::load3(&out.w);
             add_far::<V, ROTATION, true>(&pairs, f_i, t_i, &mut u, &mut w);
-            out.u = u.map(V::store);
+            out.u = V::store3(u);
             if ROTATION {
-                out.w = w.map(V::store);
+                out.w = V::store3(w);
             }
         }
         if let (Some(target_wall), Some(wall)) = (targets.wall, sources.wall) {
-            let target = WallTarget::of_lane(&target_wall[b], l);
-            for (k, (s, load)) in wall.iter().zip(loads).enumerate() {
-                let out = &mut given[k];
-                let mut u = out.u.each_ref().map(V::load);
-                let mut w = out.w.each_ref().map(V::load);
-                add_wall_both_ways::<V, ROTATION>(
-                    s,
-                    load,
-                    &target,
-                    (f_i, t_i),
-                    &mut acc,
-                    (&mut u, &mut w),
-                );
-                out.u = u.map(V::store);
-                if ROTATION {
-                    out.w = w.map(V::store);
-                }
-            }
+            let target = WallTarget::of_lane(&target_wall.blocks[b], l);
+            add_wall_both_ways::<V, ROTATION>(wall, loads, &target, (f_i, t_i), &mut acc, given);
         }
         let (u, w) = acc.sums();
         for c in 0..3 {

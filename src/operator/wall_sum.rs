@@ -1,13 +1,55 @@
 //! The floor's part of the direct sum (docs/MODEL.md §11): every source's
 //! image acts on every target, itself included, through the blocks of
 //! [`crate::kernel::wall`], evaluated on [`WIDTH`] sources at once with the
-//! same vector types as the free-space sum. Spheres that overlap the floor
-//! are damped on their rows and columns ([`crate::domain`]).
+//! same vector types as the free-space sum; where every sphere has one
+//! radius, by the blocks' shorter form for equal radii. Spheres that
+//! overlap the floor are damped on their rows and columns
+//! ([`crate::domain`]).
 
 use super::direct::{Accumulator, FAR_AWAY, LoadBlock, pack_lanes};
+use super::mutual::VelocityBlock;
 use crate::kernel::wall::{WallBlocks, WallPair, wall_blocks};
 use crate::particles::Particles;
 use crate::simd::{Real, Vector, WIDTH};
+use std::ops::Range;
+
+/// Whether every sphere of a floor's sum has one radius: the wall blocks of
+/// a pair of equal radii take fewer operations ([`wall_blocks`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(super) enum Radii {
+    /// One radius for all.
+    Equal,
+    /// Each sphere its own.
+    Each,
+}
+
+impl Radii {
+    /// The radii `a` of a floor's spheres.
+    pub(super) fn of(a: &[f64]) -> Self {
+        match a.first() {
+            Some(&first) if a.iter().any(|&r| r != first) => Self::Each,
+            _ => Self::Equal,
+        }
+    }
+}
+
+/// The images of a floor's sum as its loops read them: their blocks and
+/// their radii.
+#[derive(Clone, Copy)]
+pub(super) struct Images<'a> {
+    pub(super) blocks: &'a [WallSourceBlock],
+    pub(super) radii: Radii,
+}
+
+impl<'a> Images<'a> {
+    /// The blocks `range` of these.
+    pub(super) fn slice(self, range: Range<usize>) -> Self {
+        Self {
+            blocks: &self.blocks[range],
+            radii: self.radii,
+        }
+    }
+}
 
 /// Horizontal positions, heights and squared radii of [`WIDTH`] sources.
 #[derive(Clone, Copy)]
@@ -25,6 +67,7 @@ pub(super) struct WallSources {
     pub(super) heights: Vec<f64>,
     /// Each sphere's damping: 1 unless it overlaps the floor.
     pub(super) damping: Vec<f64>,
+    pub(super) radii: Radii,
 }
 
 impl WallSources {
@@ -39,7 +82,16 @@ impl WallSources {
             blocks: WallSourceBlock::pack(&slots, &centres, &heights, &p.radius),
             heights,
             damping,
+            radii: Radii::of(&p.radius),
         }))
+    }
+
+    /// The images of every sphere.
+    pub(super) fn images(&self) -> Images<'_> {
+        Images {
+            blocks: &self.blocks,
+            radii: self.radii,
+        }
     }
 }
 
@@ -112,6 +164,19 @@ impl<V: Real> WallTarget<V> {
 /// Adds the floor's terms of every source to one target.
 #[inline(always)]
 pub(super) fn accumulate_wall<V: Vector, const ROTATION: bool>(
+    sources: Images,
+    loads: &[LoadBlock],
+    target: &WallTarget<V>,
+    acc: &mut Accumulator<V>,
+) {
+    match sources.radii {
+        Radii::Equal => accumulate_wall_of::<V, ROTATION, true>(sources.blocks, loads, target, acc),
+        Radii::Each => accumulate_wall_of::<V, ROTATION, false>(sources.blocks, loads, target, acc),
+    }
+}
+
+#[inline(always)]
+fn accumulate_wall_of<V: Vector, const ROTATION: bool, const EQUAL_RADII: bool>(
     sources: &[WallSourceBlock],
     loads: &[LoadBlock],
     target: &WallTarget<V>,
@@ -119,34 +184,61 @@ pub(super) fn accumulate_wall<V: Vector, const ROTATION: bool>(
 ) {
     for (s, load) in sources.iter().zip(loads) {
         let g = pair(target, s);
-        let b = wall_blocks::<V, ROTATION>(&g);
-        let f = load.f.each_ref().map(V::load);
-        let t = ROTATION.then(|| load.t.each_ref().map(V::load));
+        let b = wall_blocks::<V, ROTATION, EQUAL_RADII>(&g);
+        let f = V::load3(&load.f);
+        let t = ROTATION.then(|| V::load3(&load.t));
         apply::<V, ROTATION>(&b, &g, f, t, &mut acc.u, &mut acc.w);
     }
 }
 
-/// Adds the floor's terms of a block of sources and a target to each
-/// other: the sources' on the target to `acc`, the target's (force `f_i`,
-/// torque `t_i`) on each source to `u` and `w`, lane by lane, through the
+/// Adds the floor's terms of the sources and a target to each other: the
+/// sources' on the target to `acc`, the target's (force `f_i`, torque
+/// `t_i`) on each source to its sums in `given`, lane by lane, through the
 /// same blocks transposed ([`WallBlocks::transposed`]).
 ///
 /// [`WallBlocks::transposed`]: crate::kernel::wall::WallBlocks::transposed
 #[inline(always)]
 pub(super) fn add_wall_both_ways<V: Vector, const ROTATION: bool>(
-    s: &WallSourceBlock,
-    load: &LoadBlock,
+    sources: Images,
+    loads: &[LoadBlock],
+    target: &WallTarget<V>,
+    own: ([V; 3], Option<[V; 3]>),
+    acc: &mut Accumulator<V>,
+    given: &mut [VelocityBlock],
+) {
+    match sources.radii {
+        Radii::Equal => {
+            both_ways_of::<V, ROTATION, true>(sources.blocks, loads, target, own, acc, given)
+        }
+        Radii::Each => {
+            both_ways_of::<V, ROTATION, false>(sources.blocks, loads, target, own, acc, given)
+        }
+    }
+}
+
+#[inline(always)]
+fn both_ways_of<V: Vector, const ROTATION: bool, const EQUAL_RADII: bool>(
+    sources: &[WallSourceBlock],
+    loads: &[LoadBlock],
     target: &WallTarget<V>,
     (f_i, t_i): ([V; 3], Option<[V; 3]>),
     acc: &mut Accumulator<V>,
-    (u, w): (&mut [V; 3], &mut [V; 3]),
+    given: &mut [VelocityBlock],
 ) {
-    let g = pair(target, s);
-    let b = wall_blocks::<V, ROTATION>(&g);
-    let f = load.f.each_ref().map(V::load);
-    let t = ROTATION.then(|| load.t.each_ref().map(V::load));
-    apply::<V, ROTATION>(&b, &g, f, t, &mut acc.u, &mut acc.w);
-    apply::<V, ROTATION>(&b.transposed(), &g, f_i, t_i, u, w);
+    for ((s, load), out) in sources.iter().zip(loads).zip(given) {
+        let mut u = V::load3(&out.u);
+        let mut w = V::load3(&out.w);
+        let g = pair(target, s);
+        let b = wall_blocks::<V, ROTATION, EQUAL_RADII>(&g);
+        let f = V::load3(&load.f);
+        let t = ROTATION.then(|| V::load3(&load.t));
+        apply::<V, ROTATION>(&b, &g, f, t, &mut acc.u, &mut acc.w);
+        apply::<V, ROTATION>(&b.transposed(), &g, f_i, t_i, &mut u, &mut w);
+        out.u = V::store3(u);
+        if ROTATION {
+            out.w = V::store3(w);
+        }
+    }
 }
 
 /// The image geometry of a target and a block of sources.

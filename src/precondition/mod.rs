@@ -70,7 +70,7 @@ pub fn self_resistance(p: &Particles, blocks: Blocks) -> Diagonal {
                 ai2: a * a,
                 aj2: a * a,
             };
-            let [tt, _, _, rr] = wall_blocks::<f64, true>(&own).matrices(0.0, 0.0);
+            let [tt, _, _, rr] = wall_blocks::<f64, true, false>(&own).matrices(0.0, 0.0);
             let d2 = damping[k] * damping[k];
             for c in 0..3 {
                 t[c] = d2 * (t[c] + tt[c][c]);

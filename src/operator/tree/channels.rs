@@ -403,7 +403,7 @@ mod tests {
             aj2: aj * aj,
         };
         let (mut u, mut w) = ([0.0; 3], [0.0; 3]);
-        let b = wall_blocks::<f64, true>(&g);
+        let b = wall_blocks::<f64, true, false>(&g);
         b.tt.add_to(g.rx, g.ry, f, &mut u);
         if let Some(t) = t {
             b.tr.add_to(g.rx, g.ry, t, &mut u);

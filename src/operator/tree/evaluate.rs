@@ -858,7 +858,7 @@ fn leaf_sums_blocks<V: Vector, const ROTATION: bool>(
             for &src in &lists.lists.near[fs as usize..fe as usize] {
                 let (b0, b1) = s.block_ranges[src as usize];
                 accumulate_wall::<V, ROTATION>(
-                    &floor.blocks[b0..b1],
+                    floor.images().slice(b0..b1),
                     &load.loads[b0..b1],
                     &target,
                     &mut acc,
@@ -953,7 +953,7 @@ fn leaf_sums_paired_with<V: Vector>(
             let e = plan.l2p::<V, { channels::PAIRED_CHANNELS }>(z, local, &mut scratch);
             for (half, out) in channels::halves(&e).iter().zip(&mut out) {
                 let (u, _) = channels::velocities(half, z, a);
-                let u = u.map(V::store);
+                let u = V::store3(u);
                 for (lane, sums) in out[at * WIDTH..at * WIDTH + chunk.len()]
                     .iter_mut()
                     .enumerate()
@@ -1010,7 +1010,7 @@ fn add_local_expansion<V: Vector, const C: usize>(
         let (z, a) = target_lanes::<V>(tree, chunk, node.centre, |i| tree.x[i]);
         let e = tree.plan.l2p::<V, C>(z, local, &mut scratch);
         let (u, w) = channels::velocities(&e, z, a);
-        let (u, w) = (u.map(V::store), w.map(V::store));
+        let (u, w) = (V::store3(u), V::store3(w));
         for (lane, sums) in out.iter_mut().enumerate() {
             for c in 0..3 {
                 sums.0[c] += u[c][lane];
@@ -1044,7 +1044,7 @@ fn add_image_expansion<V: Vector, const C: usize>(
         }
         let e = tree.plan.l2p::<V, C>(z, local, &mut scratch);
         let (u, w) = channels::image_velocities(&e, z, a, V::load(&h));
-        let (u, w) = (u.map(V::store), w.map(V::store));
+        let (u, w) = (V::store3(u), V::store3(w));
         for (lane, sums) in out.iter_mut().enumerate() {
             for c in 0..3 {
                 sums.0[c] += u[c][lane];
@@ -1107,7 +1107,7 @@ fn exact_sums_blocks<V: Vector, const ROTATION: bool, const L: usize>(
             for (&i, sums) in targets.iter().zip(acc.iter_mut()) {
                 let (x, a) = (tree.x[i], tree.a[i]);
                 let target = WallTarget::at([x[0], x[1]], floor.heights[i], a);
-                accumulate_wall::<V, ROTATION>(&floor.blocks, &load.loads, &target, sums);
+                accumulate_wall::<V, ROTATION>(floor.images(), &load.loads, &target, sums);
             }
         }
         let mut sums_of_load = Vec::with_capacity(targets.len());

@@ -14,7 +14,7 @@
 
 use super::octree::{Lists, Node, fit_nodes, interaction_lists, sub};
 use crate::domain::wall_height_and_damping;
-use crate::operator::wall_sum::WallSourceBlock;
+use crate::operator::wall_sum::{Images, Radii, WallSourceBlock};
 
 /// What the refits of a tree keep of the floor: the interaction lists
 /// between the cells and the images' cells.
@@ -39,7 +39,8 @@ pub(super) struct Floor {
     pub(super) images: Vec<Node>,
     /// Every leaf's spheres as the floor's vector loop reads them, laid out
     /// like the tree's packed sources.
-    pub(super) blocks: Vec<WallSourceBlock>,
+    blocks: Vec<WallSourceBlock>,
+    radii: Radii,
 }
 
 impl Floor {
@@ -74,10 +75,19 @@ impl Floor {
         Self {
             level,
             blocks: WallSourceBlock::pack(slots, &wall, &heights, a),
+            radii: Radii::of(a),
             damping: damping.iter().any(|&d| d < 1.0).then_some(damping),
             heights,
             targets,
             images,
+        }
+    }
+
+    /// The images of every sphere, for the floor's exact sums.
+    pub(super) fn images(&self) -> Images<'_> {
+        Images {
+            blocks: &self.blocks,
+            radii: self.radii,
         }
     }
 
