@@ -308,12 +308,61 @@ fn tree_at_chosen_targets_gives_the_products_numbers() {
             assert_eq!(sums, &tree.apply_at(w, &targets), "{blocks:?}");
         }
         for (&k, got) in targets.iter().zip(tree.apply_at(&v, &targets)) {
-            // The same leaf sums, so the same bits.
-            assert_eq!(got[..3], all[3 * k..3 * k + 3], "u of {k}");
+            // The same terms: the product sums the near pairs of leaves
+            // both ways at once (src/operator/tree/near.rs), the targets
+            // one way, so the sums differ in their order alone, a few
+            // hundred roundings of terms no larger than the sum's scale.
+            let close = |a: &[f64], b: &[f64]| {
+                let scale = b.iter().fold(0.0_f64, |m, x| m.max(x.abs()));
+                a.iter().zip(b).all(|(x, y)| (x - y).abs() <= 1e-13 * scale)
+            };
+            assert!(close(&got[..3], &all[3 * k..3 * k + 3]), "u of {k}");
             if blocks.rotation() {
-                assert_eq!(got[3..], all[3 * n + 3 * k..3 * n + 3 * k + 3], "ω of {k}");
+                let w = &all[3 * n + 3 * k..3 * n + 3 * k + 3];
+                assert!(close(&got[3..], w), "ω of {k}");
             } else {
                 assert_eq!(got[3..], [0.0; 3]);
+            }
+        }
+    }
+}
+
+/// The product sums the near pairs of leaves both ways at once where each
+/// leaf is in the other's near list, in rounds (src/operator/tree/near.rs);
+/// the sums at chosen targets take every near leaf one way. The same terms
+/// in another order, at every target of clouds whose leaves differ in size
+/// and depth (clustered, polydisperse 1:10, small leaves): rounding, 1e-13.
+#[test]
+fn near_pairs_summed_both_ways_are_the_one_way_sums() {
+    let clouds = [
+        "[physics]\nallow_overlap = true\n\
+         [[cloud]]\ncount = 1200\ncloud_radius = 50.0\nseed = 2\n\
+         [[cloud]]\ncount = 600\ncloud_radius = 16.0\ncenter = [30.0, 0.0, 0.0]\nseed = 3\n",
+        "[[cloud]]\ncount = 2000\ncloud_radius = 70.0\nradius_range = [0.3, 3.0]\nseed = 4\n",
+    ];
+    for text in clouds {
+        let p = cloud(text);
+        let everyone: Vec<usize> = (0..p.len()).collect();
+        let n = p.len();
+        for blocks in [Blocks::Translation, Blocks::TranslationRotation] {
+            for leaf_size in [16, 128] {
+                let params = TreeParams {
+                    theta: 0.5,
+                    order: 6,
+                    leaf_size,
+                };
+                let tree = TreeMobility::new(&p, blocks, params);
+                let v = random_loads(&p, blocks);
+                let both_ways = product(&tree, &v);
+                let mut one_way = vec![0.0; v.len()];
+                for (&k, sums) in everyone.iter().zip(tree.apply_at(&v, &everyone)) {
+                    one_way[3 * k..3 * k + 3].copy_from_slice(&sums[..3]);
+                    if blocks.rotation() {
+                        one_way[3 * n + 3 * k..3 * n + 3 * k + 3].copy_from_slice(&sums[3..]);
+                    }
+                }
+                let e = relative_error(&both_ways, &one_way);
+                assert!(e < 1e-13, "{blocks:?}, leaves of {leaf_size}: {e:e}");
             }
         }
     }

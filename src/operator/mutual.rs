@@ -166,7 +166,7 @@ pub(super) fn far_sums(sources: Sources, n: usize, strips: &mut [StripSums], rot
                 targets: sources.strip(p),
                 count: spheres(p),
                 sources: sources.strip(q),
-                received: &mut target.targets,
+                received: Received::Spheres(&mut target.targets),
                 given: &mut source.sources,
             };
             tile(tile_of_pq, rotation)
@@ -222,19 +222,48 @@ fn own_strip_of<V: Vector, const ROTATION: bool>(
 dispatched! {
     /// The far sums of a tile's targets and sources on each other, added to
     /// theirs.
-    fn tile => tile_with(tile: Tile, rotation: bool) -> ()
+    pub(super) fn tile => tile_with(tile: Tile, rotation: bool) -> ()
 }
 
 /// The spheres of a tile: the first `count` of `targets` and every one of
 /// `sources`, with the sums they add to.
-struct Tile<'a> {
-    targets: Sources<'a>,
-    count: usize,
-    sources: Sources<'a>,
-    /// The targets' sums, one entry a sphere.
-    received: &'a mut [TargetSums],
+pub(super) struct Tile<'a> {
+    pub(super) targets: Sources<'a>,
+    pub(super) count: usize,
+    pub(super) sources: Sources<'a>,
+    pub(super) received: Received<'a>,
     /// The sources' sums, one entry a block.
-    given: &'a mut [VelocityBlock],
+    pub(super) given: &'a mut [VelocityBlock],
+}
+
+/// Where a tile's targets add what they receive: one entry a sphere, or
+/// the lanes of their own blocks (which a tile whose sources they are not
+/// leaves alone: the tree's leaves, [`super::tree`], keep one set of sums).
+pub(super) enum Received<'a> {
+    Spheres(&'a mut [TargetSums]),
+    Lanes(&'a mut [VelocityBlock]),
+}
+
+impl Received<'_> {
+    /// Adds `(u, w)` to target `i`.
+    #[inline(always)]
+    fn add(&mut self, i: usize, (u, w): ([f64; 3], [f64; 3])) {
+        match self {
+            Self::Spheres(sums) => {
+                for c in 0..3 {
+                    sums[i].u[c] += u[c];
+                    sums[i].w[c] += w[c];
+                }
+            }
+            Self::Lanes(blocks) => {
+                let (block, lane) = (&mut blocks[i / WIDTH], i % WIDTH);
+                for c in 0..3 {
+                    block.u[c][lane] += u[c];
+                    block.w[c][lane] += w[c];
+                }
+            }
+        }
+    }
 }
 
 #[inline(always)]
@@ -252,12 +281,12 @@ fn tile_of<V: Vector, const ROTATION: bool>(tile: Tile) {
         targets,
         count,
         sources,
-        received,
+        mut received,
         given,
     } = tile;
     let (blocks, loads) = (sources.blocks, sources.loads);
     assert!(loads.len() >= blocks.len() && given.len() >= blocks.len());
-    for (i, sums) in received.iter_mut().enumerate().take(count) {
+    for i in 0..count {
         let (b, l) = (i / WIDTH, i % WIDTH);
         let (s, load) = (&targets.blocks[b], &targets.loads[b]);
         let target = Target::<V>::of_lane(s, l);
@@ -282,11 +311,7 @@ fn tile_of<V: Vector, const ROTATION: bool>(tile: Tile) {
             let target = WallTarget::of_lane(&target_wall.blocks[b], l);
             add_wall_both_ways::<V, ROTATION>(wall, loads, &target, (f_i, t_i), &mut acc, given);
         }
-        let (u, w) = acc.sums();
-        for c in 0..3 {
-            sums.u[c] += u[c];
-            sums.w[c] += w[c];
-        }
+        received.add(i, acc.sums());
     }
 }
 

@@ -18,6 +18,7 @@ use crate::operator::direct::{
     Accumulator, FAR_AWAY, LoadBlock, SourceBlock, TARGETS_PER_TASK, Target, accumulate,
     accumulate_each, accumulate_in_runs, pack_lanes,
 };
+use crate::operator::mutual::{Received, Sources, Tile, VelocityBlock, tile};
 use crate::operator::wall_sum::{WallTarget, accumulate_wall};
 use crate::particles::Particles;
 use crate::ranks::{self, Collective, Shares};
@@ -31,34 +32,54 @@ impl LinearOperator for TreeMobility {
         self.blocks.dim(self.structure.order.len())
     }
 
+    /// The near pairs of leaves summed both ways come first, written into
+    /// `output`, so that their sums are freed before the expansions are
+    /// made (the peak memory is that of either, not of both); every
+    /// leaf's other sums are then added.
     fn apply(&self, input: &[f64], output: &mut [f64]) {
         let load = self.prepare(input);
-        let multipoles = self.multipoles(&load);
         if let Some(team) = ranks::sharing() {
+            let multipoles = self.multipoles(&load);
             return self.apply_shared(team, &load, &multipoles, output);
         }
+        self.write_near_both_ways(&load, output);
+        let multipoles = self.multipoles(&load);
         let locals = self.locals(&multipoles, None);
-        let sums: Vec<Vec<Sums>> = (0..self.structure.leaves.len())
-            .into_par_iter()
-            .map(|l| leaf_sums(self, l, &self.leaf_targets(l), &load, &locals))
-            .collect();
-        for (l, leaf_sums) in sums.iter().enumerate() {
-            self.scatter(l, leaf_sums.iter().copied(), output);
+        for (l, leaf_sums) in self.rest_of_leaf_sums(&load, &locals).iter().enumerate() {
+            self.scatter(l, leaf_sums.iter().copied(), output, Scatter::Add);
         }
     }
 }
 
+/// Whether [`TreeMobility::scatter`] writes its rows or adds to them.
+#[derive(Clone, Copy, PartialEq)]
+enum Scatter {
+    Write,
+    Add,
+}
+
 impl TreeMobility {
-    /// Writes the sums of leaf `l`'s targets, in sorted order, into their
-    /// rows of `output`.
-    fn scatter(&self, l: usize, sums: impl Iterator<Item = Sums>, output: &mut [f64]) {
+    /// Writes (or adds) the sums of leaf `l`'s targets, in sorted order,
+    /// into their rows of `output`.
+    fn scatter(
+        &self,
+        l: usize,
+        sums: impl Iterator<Item = Sums>,
+        output: &mut [f64],
+        how: Scatter,
+    ) {
         let n = self.structure.order.len();
         let node = &self.nodes[self.structure.leaves[l]];
+        let put = |to: &mut [f64], values: &[f64; 3]| {
+            for (o, v) in to.iter_mut().zip(values) {
+                *o = if how == Scatter::Add { *o + v } else { *v };
+            }
+        };
         for (i, (u, w)) in (node.start..node.end).zip(sums) {
             let k = self.structure.order[i];
-            output[3 * k..3 * k + 3].copy_from_slice(&u);
+            put(&mut output[3 * k..3 * k + 3], &u);
             if self.blocks.rotation() {
-                output[3 * n + 3 * k..3 * n + 3 * k + 3].copy_from_slice(&w);
+                put(&mut output[3 * n + 3 * k..3 * n + 3 * k + 3], &w);
             }
         }
     }
@@ -97,7 +118,12 @@ impl TreeMobility {
         let unpack = |units: Range<usize>, values: &[f64]| {
             let mut at = 0;
             for &l in &by_position[units] {
-                self.scatter(l, unflatten(&values[at..at + 6 * size(l)]), output);
+                self.scatter(
+                    l,
+                    unflatten(&values[at..at + 6 * size(l)]),
+                    output,
+                    Scatter::Write,
+                );
                 at += 6 * size(l);
             }
         };
@@ -138,19 +164,18 @@ impl TreeMobility {
     pub fn stage_seconds(&self, input: &[f64]) -> StageSeconds {
         let start = std::time::Instant::now();
         let load = self.prepare(input);
+        let after_prepare = start.elapsed().as_secs_f64();
+        drop(self.near_both_ways(&load));
+        let near = start.elapsed().as_secs_f64() - after_prepare;
         let multipoles = self.multipoles(&load);
         let after_multipoles = start.elapsed().as_secs_f64();
         let locals = self.locals(&multipoles, None);
         let after_locals = start.elapsed().as_secs_f64();
-        let sums: Vec<Vec<Sums>> = (0..self.structure.leaves.len())
-            .into_par_iter()
-            .map(|l| leaf_sums(self, l, &self.leaf_targets(l), &load, &locals))
-            .collect();
-        drop(sums);
+        drop(self.rest_of_leaf_sums(&load, &locals));
         StageSeconds {
-            multipoles: after_multipoles,
+            multipoles: after_multipoles - near,
             locals: after_locals - after_multipoles,
-            leaves: start.elapsed().as_secs_f64() - after_locals,
+            leaves: start.elapsed().as_secs_f64() - after_locals + near,
         }
     }
 
@@ -308,6 +333,75 @@ impl TreeMobility {
         (node.start..node.end).collect()
     }
 
+    /// Every leaf's sums but the near pairs of leaves summed both ways.
+    fn rest_of_leaf_sums(&self, load: &Prepared, locals: &Expansions) -> Vec<Vec<Sums>> {
+        (0..self.structure.leaves.len())
+            .into_par_iter()
+            .map(|l| leaf_sums(self, l, &self.leaf_targets(l), load, locals, true))
+            .collect()
+    }
+
+    /// Writes the near pairs of leaves summed both ways
+    /// ([`Self::near_both_ways`]) into every row of `output`, damped above
+    /// a floor as [`leaf_sums`] damps the rest of its rows.
+    fn write_near_both_ways(&self, load: &Prepared, output: &mut [f64]) {
+        let damping = self.floor.as_deref().and_then(|f| f.damping.as_deref());
+        for (l, sums) in self.near_both_ways(load).iter().enumerate() {
+            let first = self.nodes[self.structure.leaves[l]].start;
+            let rows = (0..self.leaf_len(l)).map(|k| {
+                let (block, lane) = (&sums[k / WIDTH], k % WIDTH);
+                let d = damping.map_or(1.0, |d| d[first + k]);
+                (block.u.map(|c| d * c[lane]), block.w.map(|c| d * c[lane]))
+            });
+            self.scatter(l, rows, output, Scatter::Write);
+        }
+    }
+
+    /// The far-form sums of the near pairs of leaves of
+    /// [`super::near::NearSchedule::rounds`], per leaf in the lanes of its
+    /// packed blocks: a leaf is a tile's targets or its sources, never
+    /// both, so one set of sums a leaf takes both.
+    fn near_both_ways(&self, load: &Prepared) -> Vec<Vec<VelocityBlock>> {
+        let s = &self.structure;
+        let rotation = self.blocks.rotation();
+        let blocks_of = |l: usize| {
+            let (b0, b1) = s.block_ranges[s.leaves[l]];
+            b0..b1
+        };
+        let group = |l: usize| Sources {
+            blocks: &self.source_blocks[blocks_of(l)],
+            wall: None,
+            loads: &load.loads[blocks_of(l)],
+        };
+        let mut sums: Vec<Vec<VelocityBlock>> = (0..s.leaves.len())
+            .map(|l| vec![VelocityBlock::default(); blocks_of(l).len()])
+            .collect();
+        for round in s.near.rounds() {
+            let mut free: Vec<Option<&mut Vec<VelocityBlock>>> =
+                sums.iter_mut().map(Some).collect();
+            let tiles: Vec<_> = round
+                .iter()
+                .map(|&(p, q)| {
+                    let (p, q) = (p as usize, q as usize);
+                    let target = free[p].take().expect("each leaf once a round");
+                    let source = free[q].take().expect("each leaf once a round");
+                    (p, q, target, source)
+                })
+                .collect();
+            tiles.into_par_iter().for_each(|(p, q, target, source)| {
+                let tile_of_pq = Tile {
+                    targets: group(p),
+                    count: self.leaf_len(p),
+                    sources: group(q),
+                    received: Received::Lanes(target),
+                    given: source,
+                };
+                tile(tile_of_pq, rotation)
+            });
+        }
+        sums
+    }
+
     /// The sums of the targets of `wanted` (leaves, each with some of its
     /// sorted spheres), from the local expansions of their cells and those
     /// cells' ancestors alone.
@@ -321,7 +415,7 @@ impl TreeMobility {
         let locals = self.locals(multipoles, Some(&needed));
         wanted
             .par_iter()
-            .map(|(l, targets)| leaf_sums(self, *l, targets, load, &locals))
+            .map(|(l, targets)| leaf_sums(self, *l, targets, load, &locals, false))
             .collect()
     }
 
@@ -798,8 +892,10 @@ fn convert_far<V: Vector, const C: usize>(
 }
 
 dispatched! {
-    /// Velocities (and angular velocities) of the targets of leaf `l`.
-    fn leaf_sums => leaf_sums_with(tree: &TreeMobility, l: usize, targets: &[usize], load: &Prepared, locals: &Expansions) -> Vec<Sums>
+    /// Velocities (and angular velocities) of the targets of leaf `l`, but
+    /// for its near pairs summed both ways if `both_ways` (then summed by
+    /// [`TreeMobility::near_both_ways`]).
+    fn leaf_sums => leaf_sums_with(tree: &TreeMobility, l: usize, targets: &[usize], load: &Prepared, locals: &Expansions, both_ways: bool) -> Vec<Sums>
 }
 
 #[inline(always)]
@@ -809,17 +905,19 @@ fn leaf_sums_with<V: Vector>(
     targets: &[usize],
     load: &Prepared,
     locals: &Expansions,
+    both_ways: bool,
 ) -> Vec<Sums> {
     if tree.blocks.rotation() {
-        leaf_sums_blocks::<V, true>(tree, l, targets, load, locals)
+        leaf_sums_blocks::<V, true>(tree, l, targets, load, locals, both_ways)
     } else {
-        leaf_sums_blocks::<V, false>(tree, l, targets, load, locals)
+        leaf_sums_blocks::<V, false>(tree, l, targets, load, locals, both_ways)
     }
 }
 
 /// The sorted spheres `targets` of leaf `l` (in their order): the near
-/// leaves by the direct sum's vector loop
-/// (far form, overlapping pairs masked), the overlapping pairs by their
+/// leaves by the direct sum's vector loop (far form, overlapping pairs
+/// masked; with `both_ways` only those not summed both ways), the
+/// overlapping pairs by their
 /// exact forms, the self terms, and the leaf's local expansion; above a
 /// floor, the near leaves' images by the floor's vector loop and the local
 /// expansion of the images, and the rows of spheres that overlap the floor
@@ -831,11 +929,17 @@ fn leaf_sums_blocks<V: Vector, const ROTATION: bool>(
     targets: &[usize],
     load: &Prepared,
     locals: &Expansions,
+    both_ways: bool,
 ) -> Vec<Sums> {
     let s = &tree.structure;
     let plan = &tree.plan;
     let k = s.leaves[l];
     let (ns, ne) = s.lists.near_ranges[k];
+    let one_way = if both_ways {
+        s.near.one_way(l)
+    } else {
+        &s.lists.near[ns as usize..ne as usize]
+    };
     let floor = tree.floor.as_deref().zip(s.floor_lists.as_ref());
     // Plain loops, no closures: everything here must inline into the
     // vector-feature caller to be compiled with its instructions.
@@ -843,7 +947,7 @@ fn leaf_sums_blocks<V: Vector, const ROTATION: bool>(
     for &i in targets {
         let target = Target::at(tree.x[i], tree.a[i]);
         let mut acc = Accumulator::zero();
-        for &src in &s.lists.near[ns as usize..ne as usize] {
+        for &src in one_way {
             let (b0, b1) = s.block_ranges[src as usize];
             accumulate::<V, ROTATION>(
                 &tree.source_blocks[b0..b1],

@@ -31,6 +31,7 @@ mod cartesian;
 mod channels;
 mod evaluate;
 mod floor;
+mod near;
 mod octree;
 
 use super::direct::{LoadBlock, SourceBlock};
@@ -42,6 +43,7 @@ use cartesian::Plan;
 pub use evaluate::StageSeconds;
 use evaluate::{overlap_lists, pack_sources};
 use floor::{Floor, FloorLists};
+use near::NearSchedule;
 use octree::{
     Lists, Node, build, fit_nodes, interaction_lists, leaf_layout, levels, morton_order, parents,
     sorted_spheres,
@@ -94,6 +96,8 @@ struct Structure {
     /// far cells.
     has_local: Vec<bool>,
     lists: Lists,
+    /// The near lists' pairs of leaves summed both ways, in rounds.
+    near: NearSchedule,
     /// `block_ranges[node]`: a leaf's blocks of `WIDTH` packed sources
     /// (padded per leaf); `slots`: the sorted sphere of every lane (`None`
     /// for padding).
@@ -166,6 +170,7 @@ impl TreeMobility {
             || overlap_lists(&x, &a),
         );
         let has_local = lists.has_local(&parent);
+        let near = NearSchedule::new(&lists, &leaves, nodes.len());
         let (block_ranges, slots) = leaf_layout(&nodes, &leaves);
         let mut leaves_by_position: Vec<usize> = (0..leaves.len()).collect();
         leaves_by_position.sort_unstable_by_key(|&l| nodes[leaves[l]].start);
@@ -188,6 +193,7 @@ impl TreeMobility {
                 parent,
                 has_local,
                 lists,
+                near,
                 block_ranges,
                 slots,
                 floor_lists,
@@ -284,6 +290,7 @@ impl TreeMobility {
         let s = &self.structure;
         let lists = interaction_lists(&self.nodes, &self.nodes, &s.levels, theta);
         let has_local = lists.has_local(&s.parent);
+        let near = NearSchedule::new(&lists, &s.leaves, self.nodes.len());
         let floor_lists = self
             .floor
             .as_ref()
@@ -302,6 +309,7 @@ impl TreeMobility {
                 parent: s.parent.clone(),
                 has_local,
                 lists,
+                near,
                 block_ranges: s.block_ranges.clone(),
                 slots: s.slots.clone(),
                 floor_lists,
