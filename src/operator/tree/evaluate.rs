@@ -88,7 +88,10 @@ impl TreeMobility {
     /// has the multipoles: this rank's leaves (a run of leaves in sorted
     /// order) from the local expansions of their cells and ancestors alone,
     /// then every rank's gathered into `output`. Each leaf's sums are the
-    /// ones the product alone gives.
+    /// ones the product alone gives, to the bit: the rank sums every near
+    /// pair of leaves both ways that touches one of its own, in the same
+    /// rounds (a pair with another rank's leaf is summed by both ranks,
+    /// each keeping its side), and adds the rest as one process does.
     fn apply_shared(
         &self,
         team: &dyn Collective,
@@ -113,7 +116,23 @@ impl TreeMobility {
                 .iter()
                 .map(|&l| (l, self.leaf_targets(l)))
                 .collect();
-            flatten(&self.sums_of_leaves(&wanted, load, multipoles))
+            let mut mine = vec![false; s.leaves.len()];
+            for (l, _) in &wanted {
+                mine[*l] = true;
+            }
+            let near = self.near_both_ways(load, Some(&mine));
+            let mut sums = self.sums_of_leaves(&wanted, load, multipoles, true);
+            for ((l, _), leaf) in wanted.iter().zip(&mut sums) {
+                for (rest, (u, w)) in leaf.iter_mut().zip(self.near_rows(*l, &near[*l])) {
+                    // One process writes the near sums, then adds the rest:
+                    // the same sum (addition commutes exactly).
+                    for c in 0..3 {
+                        rest.0[c] += u[c];
+                        rest.1[c] += w[c];
+                    }
+                }
+            }
+            flatten(&sums)
         };
         let unpack = |units: Range<usize>, values: &[f64]| {
             let mut at = 0;
@@ -165,7 +184,7 @@ impl TreeMobility {
         let start = std::time::Instant::now();
         let load = self.prepare(input);
         let after_prepare = start.elapsed().as_secs_f64();
-        drop(self.near_both_ways(&load));
+        drop(self.near_both_ways(&load, None));
         let near = start.elapsed().as_secs_f64() - after_prepare;
         let multipoles = self.multipoles(&load);
         let after_multipoles = start.elapsed().as_secs_f64();
@@ -342,26 +361,36 @@ impl TreeMobility {
     }
 
     /// Writes the near pairs of leaves summed both ways
-    /// ([`Self::near_both_ways`]) into every row of `output`, damped above
-    /// a floor as [`leaf_sums`] damps the rest of its rows.
+    /// ([`Self::near_both_ways`]) into every row of `output`.
     fn write_near_both_ways(&self, load: &Prepared, output: &mut [f64]) {
-        let damping = self.floor.as_deref().and_then(|f| f.damping.as_deref());
-        for (l, sums) in self.near_both_ways(load).iter().enumerate() {
-            let first = self.nodes[self.structure.leaves[l]].start;
-            let rows = (0..self.leaf_len(l)).map(|k| {
-                let (block, lane) = (&sums[k / WIDTH], k % WIDTH);
-                let d = damping.map_or(1.0, |d| d[first + k]);
-                (block.u.map(|c| d * c[lane]), block.w.map(|c| d * c[lane]))
-            });
-            self.scatter(l, rows, output, Scatter::Write);
+        for (l, sums) in self.near_both_ways(load, None).iter().enumerate() {
+            self.scatter(l, self.near_rows(l, sums), output, Scatter::Write);
         }
+    }
+
+    /// The sums of leaf `l`'s spheres, in order, from its lanes `sums` of
+    /// [`Self::near_both_ways`], damped above a floor as [`leaf_sums`]
+    /// damps the rest of its rows.
+    fn near_rows<'a>(
+        &'a self,
+        l: usize,
+        sums: &'a [VelocityBlock],
+    ) -> impl Iterator<Item = Sums> + 'a {
+        let damping = self.floor.as_deref().and_then(|f| f.damping.as_deref());
+        let first = self.nodes[self.structure.leaves[l]].start;
+        (0..self.leaf_len(l)).map(move |k| {
+            let (block, lane) = (&sums[k / WIDTH], k % WIDTH);
+            let d = damping.map_or(1.0, |d| d[first + k]);
+            (block.u.map(|c| d * c[lane]), block.w.map(|c| d * c[lane]))
+        })
     }
 
     /// The far-form sums of the near pairs of leaves of
     /// [`super::near::NearSchedule::rounds`], per leaf in the lanes of its
     /// packed blocks: a leaf is a tile's targets or its sources, never
-    /// both, so one set of sums a leaf takes both.
-    fn near_both_ways(&self, load: &Prepared) -> Vec<Vec<VelocityBlock>> {
+    /// both, so one set of sums a leaf takes both. With `mine`, only the
+    /// pairs with one of those leaves (whose sums are then complete).
+    fn near_both_ways(&self, load: &Prepared, mine: Option<&[bool]>) -> Vec<Vec<VelocityBlock>> {
         let s = &self.structure;
         let rotation = self.blocks.rotation();
         let blocks_of = |l: usize| {
@@ -381,6 +410,7 @@ impl TreeMobility {
                 sums.iter_mut().map(Some).collect();
             let tiles: Vec<_> = round
                 .iter()
+                .filter(|&&(p, q)| mine.is_none_or(|m| m[p as usize] || m[q as usize]))
                 .map(|&(p, q)| {
                     let (p, q) = (p as usize, q as usize);
                     let target = free[p].take().expect("each leaf once a round");
@@ -404,18 +434,20 @@ impl TreeMobility {
 
     /// The sums of the targets of `wanted` (leaves, each with some of its
     /// sorted spheres), from the local expansions of their cells and those
-    /// cells' ancestors alone.
+    /// cells' ancestors alone (but for the near pairs of leaves summed both
+    /// ways, if `both_ways`).
     fn sums_of_leaves(
         &self,
         wanted: &[(usize, Vec<usize>)],
         load: &Prepared,
         multipoles: &Expansions,
+        both_ways: bool,
     ) -> Vec<Vec<Sums>> {
         let needed = self.needed(wanted);
         let locals = self.locals(multipoles, Some(&needed));
         wanted
             .par_iter()
-            .map(|(l, targets)| leaf_sums(self, *l, targets, load, &locals, false))
+            .map(|(l, targets)| leaf_sums(self, *l, targets, load, &locals, both_ways))
             .collect()
     }
 
@@ -454,8 +486,9 @@ impl TreeMobility {
     }
 
     /// The velocity and angular velocity (zero without rotation) of the
-    /// spheres `targets` (original indices) alone, the same numbers as
-    /// [`LinearOperator::apply`] gives them, from the local expansions of
+    /// spheres `targets` (original indices) alone, the same terms as
+    /// [`LinearOperator::apply`] sums for them (its near pairs of leaves in
+    /// another order: the same numbers to rounding), from the local expansions of
     /// only the cells above their leaves: the accuracy control's sampled
     /// check costs the multipoles, O(N), instead of a whole product.
     pub fn apply_at(&self, input: &[f64], targets: &[usize]) -> Vec<[f64; 6]> {
@@ -464,7 +497,7 @@ impl TreeMobility {
         let wanted = &sample.wanted;
         let multipoles = self.multipoles(&load);
         let sums: Vec<Vec<Sums>> = match ranks::sharing() {
-            None => self.sums_of_leaves(wanted, &load, &multipoles),
+            None => self.sums_of_leaves(wanted, &load, &multipoles, false),
             // Under `mpirun`, each rank sums a run of the wanted leaves.
             Some(team) => {
                 let size = |w: &(usize, Vec<usize>)| w.1.len();
@@ -472,7 +505,7 @@ impl TreeMobility {
                     team,
                     wanted.len(),
                     |run| 6 * wanted[run].iter().map(size).sum::<usize>(),
-                    |run| flatten(&self.sums_of_leaves(&wanted[run], &load, &multipoles)),
+                    |run| flatten(&self.sums_of_leaves(&wanted[run], &load, &multipoles, false)),
                 );
                 let mut at = 0;
                 wanted
