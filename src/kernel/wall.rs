@@ -204,12 +204,24 @@ fn translation<T: Real>(g: &WallPair<T>, p: &Powers<T>) -> Axisymmetric<T> {
     let w = c::<T>(5.0) * p7 * h * k;
     let horizontal = (c::<T>(-1.5) * g.hi * p3).mul_add((-difference).mul_add(t, c::<T>(1.0)), w);
     let upward = (c::<T>(1.5) * g.hj * p3).mul_add(difference.mul_add(t, c::<T>(1.0)), -w);
+    beside_offset(p, iso, offset, [vertical, horizontal, upward])
+}
+
+/// The translation block from `iso`, `hh` (`offset`) and what is left of
+/// `zz`, `hz` and `zh` beside `hh R R̄ᵀ` ([`translation`]).
+#[inline(always)]
+fn beside_offset<T: Real>(
+    p: &Powers<T>,
+    iso: T,
+    offset: T,
+    [vertical, horizontal, upward]: [T; 3],
+) -> Axisymmetric<T> {
     Axisymmetric {
         iso,
-        zz: (-h2).mul_add(offset, vertical),
+        zz: (-p.h2).mul_add(offset, vertical),
         hh: offset,
-        hz: (-h).mul_add(offset, horizontal),
-        zh: h.mul_add(offset, upward),
+        hz: (-p.h).mul_add(offset, horizontal),
+        zh: p.h.mul_add(offset, upward),
     }
 }
 
@@ -281,13 +293,7 @@ fn translation_equal_radii<T: Real>(g: &WallPair<T>, p: &Powers<T>) -> Axisymmet
     let w = (c::<T>(5.0) * a4) * h * p7;
     let horizontal = (c::<T>(-1.5) * g.hi).mul_add(p3, w);
     let upward = (c::<T>(1.5) * g.hj).mul_add(p3, -w);
-    Axisymmetric {
-        iso,
-        zz: (-h2).mul_add(offset, vertical),
-        hh: offset,
-        hz: (-h).mul_add(offset, horizontal),
-        zh: h.mul_add(offset, upward),
-    }
+    beside_offset(p, iso, offset, [vertical, horizontal, upward])
 }
 
 /// The angular velocity of target `i` from a force on source `j`, and of
