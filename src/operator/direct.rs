@@ -432,7 +432,7 @@ fn targets<V: Vector, const ROTATION: bool>(
         if let Some(wall) = &op.wall {
             for (k, a) in acc.iter_mut().enumerate().take(count) {
                 let target = WallTarget::of(p, first + k, wall.heights[first + k]);
-                accumulate_wall::<V, ROTATION>(wall.images(), loads, &target, a);
+                accumulate_wall::<V, ROTATION>(wall.packed.images(), loads, &target, a);
             }
         }
     }
@@ -524,7 +524,7 @@ impl DirectMobility {
         let rotation = self.blocks.rotation();
         let sources = mutual::Sources {
             blocks: &self.sources,
-            wall: self.wall.as_ref().map(|w| w.images()),
+            wall: self.wall.as_ref().map(|w| w.packed.images()),
             loads: &scratch.loads,
         };
         mutual::far_sums(sources, n, &mut scratch.strips, rotation);

@@ -51,6 +51,37 @@ impl<'a> Images<'a> {
     }
 }
 
+/// A floor's images packed for its loops, and their radii.
+pub(super) struct PackedImages {
+    blocks: Vec<WallSourceBlock>,
+    radii: Radii,
+}
+
+impl PackedImages {
+    /// The images of the spheres of centres `x`, heights for their wall
+    /// terms `heights` and radii `a`, in the lanes of `slots` (as
+    /// [`WallSourceBlock::pack`] packs them).
+    pub(super) fn pack(
+        slots: &[Option<usize>],
+        x: &[[f64; 3]],
+        heights: &[f64],
+        a: &[f64],
+    ) -> Self {
+        Self {
+            blocks: WallSourceBlock::pack(slots, x, heights, a),
+            radii: Radii::of(a),
+        }
+    }
+
+    /// Every image, as the loops read them.
+    pub(super) fn images(&self) -> Images<'_> {
+        Images {
+            blocks: &self.blocks,
+            radii: self.radii,
+        }
+    }
+}
+
 /// Horizontal positions, heights and squared radii of [`WIDTH`] sources.
 #[derive(Clone, Copy)]
 pub(super) struct WallSourceBlock {
@@ -62,12 +93,11 @@ pub(super) struct WallSourceBlock {
 
 /// The sources of the floor's sum and the damping of every sphere.
 pub(super) struct WallSources {
-    pub(super) blocks: Vec<WallSourceBlock>,
+    pub(super) packed: PackedImages,
     /// Each sphere's height for its wall terms.
     pub(super) heights: Vec<f64>,
     /// Each sphere's damping: 1 unless it overlaps the floor.
     pub(super) damping: Vec<f64>,
-    pub(super) radii: Radii,
 }
 
 impl WallSources {
@@ -79,19 +109,10 @@ impl WallSources {
             .collect();
         let centres: Vec<[f64; 3]> = (0..p.len()).map(|j| [p.x[j], p.y[j], p.z[j]]).collect();
         Some(Box::new(Self {
-            blocks: WallSourceBlock::pack(&slots, &centres, &heights, &p.radius),
+            packed: PackedImages::pack(&slots, &centres, &heights, &p.radius),
             heights,
             damping,
-            radii: Radii::of(&p.radius),
         }))
-    }
-
-    /// The images of every sphere.
-    pub(super) fn images(&self) -> Images<'_> {
-        Images {
-            blocks: &self.blocks,
-            radii: self.radii,
-        }
     }
 }
 
@@ -100,12 +121,7 @@ impl WallSourceBlock {
     /// wall terms `heights` and radii `a`, in the lanes of `slots` (`None`:
     /// padding, far away, unit height and no radius, so that with no load
     /// its terms are exact zeros).
-    pub(super) fn pack(
-        slots: &[Option<usize>],
-        x: &[[f64; 3]],
-        heights: &[f64],
-        a: &[f64],
-    ) -> Vec<Self> {
+    fn pack(slots: &[Option<usize>], x: &[[f64; 3]], heights: &[f64], a: &[f64]) -> Vec<Self> {
         let padding = Self {
             x: [FAR_AWAY; WIDTH],
             y: [FAR_AWAY; WIDTH],

@@ -995,7 +995,7 @@ fn leaf_sums_blocks<V: Vector, const ROTATION: bool>(
             for &src in &lists.lists.near[fs as usize..fe as usize] {
                 let (b0, b1) = s.block_ranges[src as usize];
                 accumulate_wall::<V, ROTATION>(
-                    floor.images().slice(b0..b1),
+                    floor.packed.images().slice(b0..b1),
                     &load.loads[b0..b1],
                     &target,
                     &mut acc,
@@ -1244,7 +1244,7 @@ fn exact_sums_blocks<V: Vector, const ROTATION: bool, const L: usize>(
             for (&i, sums) in targets.iter().zip(acc.iter_mut()) {
                 let (x, a) = (tree.x[i], tree.a[i]);
                 let target = WallTarget::at([x[0], x[1]], floor.heights[i], a);
-                accumulate_wall::<V, ROTATION>(floor.images(), &load.loads, &target, sums);
+                accumulate_wall::<V, ROTATION>(floor.packed.images(), &load.loads, &target, sums);
             }
         }
         let mut sums_of_load = Vec::with_capacity(targets.len());

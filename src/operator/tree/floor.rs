@@ -14,7 +14,7 @@
 
 use super::octree::{Lists, Node, fit_nodes, interaction_lists, sub};
 use crate::domain::wall_height_and_damping;
-use crate::operator::wall_sum::{Images, Radii, WallSourceBlock};
+use crate::operator::wall_sum::PackedImages;
 
 /// What the refits of a tree keep of the floor: the interaction lists
 /// between the cells and the images' cells.
@@ -39,8 +39,7 @@ pub(super) struct Floor {
     pub(super) images: Vec<Node>,
     /// Every leaf's spheres as the floor's vector loop reads them, laid out
     /// like the tree's packed sources.
-    blocks: Vec<WallSourceBlock>,
-    radii: Radii,
+    pub(super) packed: PackedImages,
 }
 
 impl Floor {
@@ -74,20 +73,11 @@ impl Floor {
             .collect();
         Self {
             level,
-            blocks: WallSourceBlock::pack(slots, &wall, &heights, a),
-            radii: Radii::of(a),
+            packed: PackedImages::pack(slots, &wall, &heights, a),
             damping: damping.iter().any(|&d| d < 1.0).then_some(damping),
             heights,
             targets,
             images,
-        }
-    }
-
-    /// The images of every sphere, for the floor's exact sums.
-    pub(super) fn images(&self) -> Images<'_> {
-        Images {
-            blocks: &self.blocks,
-            radii: self.radii,
         }
     }
 
