@@ -33,9 +33,11 @@ pub fn overlapping_pairs(p: &Particles, reach: f64) -> Vec<Overlap> {
     pairs
 }
 
-/// Whether `i < j` overlap by `r < reach (a_i + a_j)`, and their distance:
-/// the same predicate, evaluated the same way, as the direct sum's mask, so
-/// that the two agree on every pair to the last bit.
+/// Whether spheres `i ≠ j` overlap by `r < reach (a_i + a_j)`, as the pair
+/// `(min, max)` with its distance: the same predicate, evaluated the same
+/// way, as the direct sum's mask, so that the two agree on every pair to
+/// the last bit (either order gives the same `r²`: `xj − xi = −(xi − xj)`
+/// exactly).
 #[inline]
 fn overlap(
     i: usize,
@@ -49,9 +51,9 @@ fn overlap(
     let d = [xi[0] - xj[0], xi[1] - xj[1], xi[2] - xj[2]];
     let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
     let contact = reach * (ai + aj);
-    (j > i && r2 < contact * contact).then(|| Overlap {
-        i,
-        j,
+    (r2 < contact * contact).then(|| Overlap {
+        i: i.min(j),
+        j: i.max(j),
         distance: r2.sqrt(),
     })
 }
@@ -71,6 +73,7 @@ fn rtree_pairs(p: &Particles, reach: f64) -> Vec<Overlap> {
             let search = reach * (p.radius[i] + a_max);
             let tree = &tree;
             tree.locate_within_distance(centre, search * search)
+                .filter(move |found| found.data > i)
                 .filter_map(move |found| {
                     let j = found.data;
                     overlap(
@@ -185,26 +188,44 @@ impl CellGrid {
         (c[0] * self.dims[1] + c[1]) * self.dims[2] + c[2]
     }
 
-    /// Every overlapping pair, each sphere testing the spheres of its own
-    /// and the 26 adjacent cells (nine runs of three cells in memory).
+    /// Every overlapping pair once: each sphere tests the spheres after it
+    /// in its own cell and those of the 13 adjacent cells that come after
+    /// its cell in the order `(c_x, c_y, c_z)` (half of the 26, in five
+    /// runs of memory: the rest of its own cell with the next along z; the
+    /// three of the next row along y; the nine of the next plane along x).
     fn overlapping_pairs(&self, reach: f64) -> Vec<Overlap> {
-        let near = |c: usize, k: usize| c.saturating_sub(1)..=(c + 1).min(self.dims[k] - 1);
-        self.sorted
-            .par_iter()
-            .flat_map_iter(|&(xi, ai, i)| {
+        let last = |k: usize| self.dims[k] - 1;
+        // The spheres of the cells (a, b, z) for z in c − 1 ..= c + 1.
+        let column = |a: usize, b: usize, c: usize| {
+            let first = self.flat([a, b, c.saturating_sub(1)]);
+            let end = self.flat([a, b, (c + 1).min(last(2))]);
+            self.start[first] as usize..self.start[end + 1] as usize
+        };
+        (0..self.sorted.len())
+            .into_par_iter()
+            .flat_map_iter(|s| {
+                let (xi, ai, i) = self.sorted[s];
                 let c = self.cell(xi);
+                let above = self.flat([c[0], c[1], (c[2] + 1).min(last(2))]);
+                let next = |k: usize| (c[k] < last(k)).then_some(c[k] + 1);
+                let beside = |a: Option<usize>, b: Option<usize>| match (a, b) {
+                    (Some(a), Some(b)) => column(a, b, c[2]),
+                    _ => 0..0,
+                };
+                let runs = [
+                    s + 1..self.start[above + 1] as usize,
+                    beside(Some(c[0]), next(1)),
+                    beside(next(0), c[1].checked_sub(1)),
+                    beside(next(0), Some(c[1])),
+                    beside(next(0), next(1)),
+                ];
                 let mut found = Vec::new();
-                for a in near(c[0], 0) {
-                    for b in near(c[1], 1) {
-                        let first = self.flat([a, b, c[2].saturating_sub(1)]);
-                        let last = self.flat([a, b, (c[2] + 1).min(self.dims[2] - 1)]);
-                        let run = self.start[first] as usize..self.start[last + 1] as usize;
-                        found.extend(
-                            self.sorted[run]
-                                .iter()
-                                .filter_map(|&(xj, aj, j)| overlap(i, xi, ai, j, xj, aj, reach)),
-                        );
-                    }
+                for run in runs {
+                    found.extend(
+                        self.sorted[run]
+                            .iter()
+                            .filter_map(|&(xj, aj, j)| overlap(i, xi, ai, j, xj, aj, reach)),
+                    );
                 }
                 found
             })
