@@ -582,6 +582,9 @@ impl Plan {
 
     /// Adds the conversions summed in `batch` (all lanes) to the
     /// coefficients with `n₃ ≤ 1` of `local`, and empties the sums.
+    /// Inlined: a call would be compiled without the caller's vector
+    /// instructions, and its lane sums and splats would each be a call.
+    #[inline(always)]
     pub(super) fn add_conversions<V: Vector, const C: usize>(
         &self,
         batch: &mut Conversions<V, C>,
@@ -677,6 +680,7 @@ pub(super) struct Conversions<V, const C: usize> {
 
 impl<V: Vector, const C: usize> Conversions<V, C> {
     /// Zeroed storage for the expansions of `plan`.
+    #[inline(always)]
     pub(super) fn new(plan: &Plan) -> Self {
         let zero = V::splat(0.0);
         Self {
