@@ -152,16 +152,7 @@ pub(super) fn far_sums(sources: Sources, n: usize, strips: &mut [StripSums], rot
         .for_each(|(k, strip)| own_strip(sources.strip(k), spheres(k), strip, rotation));
     let count = strips.len();
     for r in 0..rounds(count) {
-        let mut free: Vec<Option<&mut StripSums>> = strips.iter_mut().map(Some).collect();
-        let tiles: Vec<_> = round(count, r)
-            .into_iter()
-            .map(|(p, q)| {
-                let target = free[p].take().expect("each strip once a round");
-                let source = free[q].take().expect("each strip once a round");
-                (p, q, target, source)
-            })
-            .collect();
-        tiles.into_par_iter().for_each(|(p, q, target, source)| {
+        pairs_in_parallel(strips, round(count, r), |p, q, target, source| {
             let tile_of_pq = Tile {
                 targets: sources.strip(p),
                 count: spheres(p),
@@ -173,6 +164,28 @@ pub(super) fn far_sums(sources: Sources, n: usize, strips: &mut [StripSums], rot
         });
     }
     strips.par_iter_mut().for_each(StripSums::combine);
+}
+
+/// Calls `work(p, q, &mut items[p], &mut items[q])` for every pair of
+/// `pairs` (a round: no index twice, `p ≠ q`) in parallel: the pairs own
+/// disjoint entries, so no reduction is needed.
+pub(super) fn pairs_in_parallel<T: Send>(
+    items: &mut [T],
+    pairs: impl IntoIterator<Item = (usize, usize)>,
+    work: impl Fn(usize, usize, &mut T, &mut T) + Sync,
+) {
+    let mut free: Vec<Option<&mut T>> = items.iter_mut().map(Some).collect();
+    let owned: Vec<_> = pairs
+        .into_iter()
+        .map(|(p, q)| {
+            let first = free[p].take().expect("each index once a round");
+            let second = free[q].take().expect("each index once a round");
+            (p, q, first, second)
+        })
+        .collect();
+    owned
+        .into_par_iter()
+        .for_each(|(p, q, first, second)| work(p, q, first, second));
 }
 
 dispatched! {

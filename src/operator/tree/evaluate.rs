@@ -18,7 +18,7 @@ use crate::operator::direct::{
     Accumulator, FAR_AWAY, LoadBlock, SourceBlock, TARGETS_PER_TASK, Target, accumulate,
     accumulate_each, accumulate_in_runs, pack_lanes,
 };
-use crate::operator::mutual::{Received, Sources, Tile, VelocityBlock, tile};
+use crate::operator::mutual::{Received, Sources, Tile, VelocityBlock, pairs_in_parallel, tile};
 use crate::operator::wall_sum::{WallTarget, accumulate_wall};
 use crate::particles::Particles;
 use crate::ranks::{self, Collective, Shares};
@@ -406,19 +406,11 @@ impl TreeMobility {
             .map(|l| vec![VelocityBlock::default(); blocks_of(l).len()])
             .collect();
         for round in s.near.rounds() {
-            let mut free: Vec<Option<&mut Vec<VelocityBlock>>> =
-                sums.iter_mut().map(Some).collect();
-            let tiles: Vec<_> = round
+            let pairs = round
                 .iter()
-                .filter(|&&(p, q)| mine.is_none_or(|m| m[p as usize] || m[q as usize]))
-                .map(|&(p, q)| {
-                    let (p, q) = (p as usize, q as usize);
-                    let target = free[p].take().expect("each leaf once a round");
-                    let source = free[q].take().expect("each leaf once a round");
-                    (p, q, target, source)
-                })
-                .collect();
-            tiles.into_par_iter().for_each(|(p, q, target, source)| {
+                .map(|&(p, q)| (p as usize, q as usize))
+                .filter(|&(p, q)| mine.is_none_or(|m| m[p] || m[q]));
+            pairs_in_parallel(&mut sums, pairs, |p, q, target, source| {
                 let tile_of_pq = Tile {
                     targets: group(p),
                     count: self.leaf_len(p),
