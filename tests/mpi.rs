@@ -1,6 +1,6 @@
 //! The binary under `mpirun -np 2` and `-np 3` (Open MPI, oversubscribed on
 //! a 2-core machine) against one process (docs/MODEL.md §12): `solve`
-//! (exact, tree, resistance, with rotation and polydisperse) within 1e-13
+//! (exact, tree, resistance, with rotation, polydisperse, above a floor) within 1e-13
 //! relative, `run` within 1e-12, a run resumed on another number of ranks
 //! as the uninterrupted one, and only rank 0 writing. Built only with
 //! `--features mpi`; `.ci/run` runs it.
@@ -97,10 +97,15 @@ fn polydisperse_scene(dir: &Path, n: usize, r: f64, extra: &str) -> PathBuf {
 }
 
 /// `sediment solve` with `args` on one process and on 2 and 3 ranks: the
-/// velocities (or forces) of the ranks within `tolerance` of one process's.
+/// velocities (or forces) of the ranks within 1e-13 of one process's.
 fn solve_agrees(name: &str, n: usize, r: f64, args: &[&str]) {
+    solve_agrees_in(name, n, r, "", args)
+}
+
+/// [`solve_agrees`] with `extra` TOML in the scene.
+fn solve_agrees_in(name: &str, n: usize, r: f64, extra: &str, args: &[&str]) {
     let dir = scratch(name);
-    let scene = polydisperse_scene(&dir, n, r, "");
+    let scene = polydisperse_scene(&dir, n, r, extra);
     let scene = scene.to_str().unwrap();
     let csv = |ranks: usize| dir.join(format!("out_{ranks}.csv"));
     let mut reference = None;
@@ -135,6 +140,22 @@ fn mobility_exact_with_rotation_agrees() {
         25.0,
         &["--far-field", "exact", "--rotation"],
     );
+}
+
+#[test]
+fn mobility_above_a_floor_agrees() {
+    // The floor just below the ball's lowest sphere: every pair's image
+    // terms, summed by the ranks that hold either sphere.
+    let floor = "\n[domain]\nfloor = -26.6\n";
+    for far_field in ["exact", "tree"] {
+        solve_agrees_in(
+            &format!("mobility-floor-{far_field}"),
+            1500,
+            25.0,
+            floor,
+            &["--far-field", far_field, "--accuracy", "1e-6", "--rotation"],
+        );
+    }
 }
 
 #[test]

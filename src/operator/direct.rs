@@ -14,17 +14,17 @@
 //! target's sum runs in the same order whatever the number of threads, so
 //! results do not depend on it (they differ in the last bits between the
 //! vector paths, by at most 1e-14 relative: `tests/simd_paths.rs`). Under
-//! `mpirun` each rank sums its own targets over every source, one way.
+//! `mpirun` each rank sums its own strips of targets ([`mutual::far_sums`]).
 
 use super::mutual::{self, StripSums};
-use super::wall_sum::{WallSources, WallTarget, accumulate_wall};
+use super::wall_sum::WallSources;
 use super::{Blocks, Mobility};
 use crate::kernel::rpy::OffsetCoefficients;
 use crate::kernel::{self, far_for_offset};
 use crate::neighbors::OverlapLists;
 use crate::particles::Particles;
 use crate::ranks::{self, Collective, Shares};
-use crate::simd::{Real, Vector, WIDTH, dispatched};
+use crate::simd::{Real, Vector, WIDTH};
 use crate::solver::LinearOperator;
 use rayon::prelude::*;
 use std::ops::Range;
@@ -392,60 +392,23 @@ fn add_overlapping<const ROTATION: bool>(
 }
 
 /// Targets `first..`, one per three entries of `u` (and of `w` with
-/// rotation), at most [`TARGETS_PER_TASK`], each written into its own output
-/// rows: far sums and the floor's terms (`far`, one per target, if
-/// [`mutual::far_sums`] has them, else summed here over every source),
+/// rotation), each written into its own output rows: far sums and the
+/// floor's terms (`far`, one per target, from [`mutual::far_sums`]),
 /// overlap corrections, self term.
-///
-/// Summed here, the far sums run over the sources in runs of
-/// [`SOURCES_PER_RUN`] blocks, each run reused by every target of the task
-/// while it sits in the L1 cache (a whole cloud's sources do not fit in
-/// cache from 10⁴ spheres on). Every lane still adds its sources in order,
-/// so the tiling changes no result.
-#[inline(always)]
-fn targets<V: Vector, const ROTATION: bool>(
+fn finish_targets<const ROTATION: bool>(
     op: &DirectMobility,
-    loads: &[LoadBlock],
     input: &[f64],
     first: usize,
-    far: Option<&[TargetSums]>,
+    far: &[TargetSums],
     u: &mut [f64],
     w: &mut [f64],
 ) {
     let p = &op.particles;
     let n = p.len();
-    let count = u.len() / 3;
-    debug_assert!(count <= TARGETS_PER_TASK);
-    let mut acc = [Accumulator::zero(); TARGETS_PER_TASK];
-    if far.is_none() {
-        let mut tgt = [Target::at([0.0; 3], 0.0); TARGETS_PER_TASK];
-        for (k, t) in tgt.iter_mut().enumerate().take(count) {
-            let i = first + k;
-            *t = Target::at([p.x[i], p.y[i], p.z[i]], p.radius[i]);
-        }
-        accumulate_in_runs::<V, ROTATION, 1>(
-            &op.sources,
-            [loads],
-            &tgt[..count],
-            [&mut acc[..count]],
-        );
-        if let Some(wall) = &op.wall {
-            for (k, a) in acc.iter_mut().enumerate().take(count) {
-                let target = WallTarget::of(p, first + k, wall.heights[first + k]);
-                accumulate_wall::<V, ROTATION>(wall.packed.images(), loads, &target, a);
-            }
-        }
-    }
-    for (k, (u_i, a)) in u.chunks_exact_mut(3).zip(&acc).enumerate() {
+    debug_assert_eq!(far.len(), u.len() / 3);
+    for (k, (u_i, &far)) in u.chunks_exact_mut(3).zip(far).enumerate() {
         let i = first + k;
-        let (mut far_u, mut far_w) = a.sums();
-        if let Some(far) = far {
-            for c in 0..3 {
-                far_u[c] += far[k].u[c];
-                far_w[c] += far[k].w[c];
-            }
-        }
-        let mut sums = TargetSums { u: far_u, w: far_w };
+        let mut sums = far;
         add_overlapping::<ROTATION>(op, input, i, &mut sums);
         let radius = p.radius[i];
         let d = op.wall.as_ref().map_or(1.0, |w| w.damping[i]);
@@ -468,58 +431,19 @@ fn targets<V: Vector, const ROTATION: bool>(
     }
 }
 
-dispatched! {
-    /// [`targets`] with the vector type of this process ([`Path::current`]).
-    fn targets_dispatch => targets_with(op: &DirectMobility, loads: &[LoadBlock], input: &[f64], first: usize, far: Option<&[TargetSums]>, u: &mut [f64], w: &mut [f64]) -> ()
-}
-
-#[inline(always)]
-fn targets_with<V: Vector>(
-    op: &DirectMobility,
-    loads: &[LoadBlock],
-    input: &[f64],
-    first: usize,
-    far: Option<&[TargetSums]>,
-    u: &mut [f64],
-    w: &mut [f64],
-) {
-    if op.blocks.rotation() {
-        targets::<V, true>(op, loads, input, first, far, u, w)
-    } else {
-        targets::<V, false>(op, loads, input, first, far, u, w)
-    }
-}
-
 impl DirectMobility {
-    /// The velocities of targets `targets` into `u` (3 per target) and,
-    /// with rotation, their angular velocities into `w`, in parallel, each
-    /// target's far sum over every source.
-    fn apply_to(
+    /// The velocities of the spheres of strips `wanted` ([`mutual`]) into
+    /// `u` (3 per sphere) and, with rotation, their angular velocities
+    /// into `w`, the far sums of each pair evaluated once for both
+    /// directions ([`mutual::far_sums`]).
+    fn apply_mutual(
         &self,
         input: &[f64],
-        loads: &[LoadBlock],
-        targets: Range<usize>,
+        scratch: &mut Scratch,
+        wanted: Range<usize>,
         u: &mut [f64],
         w: &mut [f64],
     ) {
-        let chunk = 3 * TARGETS_PER_TASK;
-        let first = |c: usize| targets.start + c * TARGETS_PER_TASK;
-        if self.blocks.rotation() {
-            u.par_chunks_mut(chunk)
-                .zip(w.par_chunks_mut(chunk))
-                .enumerate()
-                .for_each(|(c, (u, w))| targets_dispatch(self, loads, input, first(c), None, u, w));
-        } else {
-            u.par_chunks_mut(chunk).enumerate().for_each(|(c, u)| {
-                targets_dispatch(self, loads, input, first(c), None, u, &mut [])
-            });
-        }
-    }
-
-    /// Every target's velocity into `u` and, with rotation, angular velocity
-    /// into `w`, the far sums of each pair evaluated once for both
-    /// directions ([`mutual`]).
-    fn apply_mutual(&self, input: &[f64], scratch: &mut Scratch, u: &mut [f64], w: &mut [f64]) {
         let n = self.particles.len();
         let rotation = self.blocks.rotation();
         let sources = mutual::Sources {
@@ -527,20 +451,19 @@ impl DirectMobility {
             wall: self.wall.as_ref().map(|w| w.packed.images()),
             loads: &scratch.loads,
         };
-        mutual::far_sums(sources, n, &mut scratch.strips, rotation);
-        let (loads, strips) = (&scratch.loads[..], &scratch.strips[..]);
-        // The rest of each target's sum, a strip's targets in tasks of
-        // TARGETS_PER_TASK.
+        let first_strip = wanted.start;
+        mutual::far_sums(sources, n, &mut scratch.strips, wanted, rotation);
+        let strips = &scratch.strips[..];
+        // The rest of each sphere's sum, a strip at a time.
         let finish = |k: usize, u: &mut [f64], w: &mut [f64]| {
-            let far = strips[k].totals();
-            let chunk = 3 * TARGETS_PER_TASK;
-            for (c, u) in u.chunks_mut(chunk).enumerate() {
-                let rows = c * chunk..c * chunk + u.len();
-                let w = if rotation { &mut w[rows] } else { &mut [] };
-                let at = c * TARGETS_PER_TASK;
-                let far = &far[at..at + u.len() / 3];
-                let first = k * mutual::SPHERES_PER_STRIP + at;
-                targets_dispatch(self, loads, input, first, Some(far), u, w);
+            let strip = first_strip + k;
+            let far = strips[strip].totals();
+            let far = &far[..u.len() / 3];
+            let first = strip * mutual::SPHERES_PER_STRIP;
+            if rotation {
+                finish_targets::<true>(self, input, first, far, u, w)
+            } else {
+                finish_targets::<false>(self, input, first, far, u, w)
             }
         };
         let per_strip = 3 * mutual::SPHERES_PER_STRIP;
@@ -556,40 +479,53 @@ impl DirectMobility {
         }
     }
 
-    /// A product shared among `team` ([`crate::ranks`]): this rank's
-    /// targets, then every rank's gathered into `output`. Each target's
-    /// sum is the one [`Self::apply_to`] gives alone.
+    /// The spheres of strips `strips`.
+    fn spheres_of(&self, strips: Range<usize>) -> Range<usize> {
+        let n = self.particles.len();
+        let at = |k: usize| (k * mutual::SPHERES_PER_STRIP).min(n);
+        at(strips.start)..at(strips.end)
+    }
+
+    /// A product shared among `team` ([`crate::ranks`]) by strips of
+    /// spheres: this rank's strips ([`mutual::far_sums`] sums each of
+    /// their spheres as [`Self::apply_mutual`] does alone, to the bit),
+    /// then every rank's gathered into `output`.
     fn apply_shared(
         &self,
         team: &dyn Collective,
         input: &[f64],
-        loads: &[LoadBlock],
+        scratch: &mut Scratch,
         output: &mut [f64],
     ) {
         let n = self.particles.len();
-        // Per target: its velocity, then (with rotation) its angular velocity.
+        // Per sphere: its velocity, then (with rotation) its angular velocity.
         let per_target = if self.blocks.rotation() { 6 } else { 3 };
         let mut shares = self.shares.lock().unwrap_or_else(|e| e.into_inner());
         let shares = shares.get_or_insert_with(|| {
-            let work = (0..n).map(|i| (n + self.overlaps.partners(i).len()) as f64);
+            let work = (0..scratch.strips.len()).map(|k| {
+                let pairs = |i: usize| n + self.overlaps.partners(i).len();
+                self.spheres_of(k..k + 1).map(pairs).sum::<usize>() as f64
+            });
             Shares::new(work.collect(), team.size())
         });
         let (u, w) = output.split_at_mut(3 * n);
         ranks::share_product(
             team,
             shares,
-            |range| per_target * range.len(),
-            |range| {
-                let mut mine = vec![0.0; per_target * range.len()];
-                let (u, w) = mine.split_at_mut(3 * range.len());
-                self.apply_to(input, loads, range, u, w);
+            |strips| per_target * self.spheres_of(strips).len(),
+            |strips| {
+                let count = self.spheres_of(strips.clone()).len();
+                let mut mine = vec![0.0; per_target * count];
+                let (u, w) = mine.split_at_mut(3 * count);
+                self.apply_mutual(input, scratch, strips, u, w);
                 mine
             },
-            |range, values| {
-                let (vu, vw) = values.split_at(3 * range.len());
-                u[3 * range.start..3 * range.end].copy_from_slice(vu);
+            |strips, values| {
+                let spheres = self.spheres_of(strips);
+                let (vu, vw) = values.split_at(3 * spheres.len());
+                u[3 * spheres.start..3 * spheres.end].copy_from_slice(vu);
                 if self.blocks.rotation() {
-                    w[3 * range.start..3 * range.end].copy_from_slice(vw);
+                    w[3 * spheres.start..3 * spheres.end].copy_from_slice(vw);
                 }
             },
         );
@@ -608,10 +544,11 @@ impl LinearOperator for DirectMobility {
         let mut scratch = self.scratch.lock().unwrap_or_else(|e| e.into_inner());
         self.pack_loads(input, &mut scratch.loads);
         match ranks::sharing() {
-            Some(team) => self.apply_shared(team, input, &scratch.loads, output),
+            Some(team) => self.apply_shared(team, input, &mut scratch, output),
             None => {
                 let (u, w) = output.split_at_mut(3 * n);
-                self.apply_mutual(input, &mut scratch, u, w);
+                let every_strip = 0..scratch.strips.len();
+                self.apply_mutual(input, &mut scratch, every_strip, u, w);
             }
         }
     }

@@ -30,6 +30,7 @@ use super::direct::{
 use super::wall_sum::{Images, WallTarget, accumulate_wall, add_wall_both_ways};
 use crate::simd::{Vector, WIDTH, dispatched};
 use rayon::prelude::*;
+use std::ops::Range;
 
 /// Source blocks per strip: 128 spheres, whose positions, loads and sums
 /// (17 KiB with rotation, 21 KiB above a floor) stay in a 32 KiB L1 cache
@@ -77,6 +78,12 @@ impl StripSums {
     /// [`far_sums`].
     pub(super) fn totals(&self) -> &[TargetSums] {
         &self.targets
+    }
+
+    /// Zero sums.
+    fn clear(&mut self) {
+        self.targets.fill(TargetSums::default());
+        self.sources.fill(VelocityBlock::default());
     }
 
     /// Adds what each sphere received as a source to what it received as a
@@ -141,18 +148,39 @@ impl<'a> Sources<'a> {
     }
 }
 
-/// The far-form sums (and above a floor, the image terms) of every sphere
-/// of `sources` (the first `n` lanes; the rest padding), into `strips`
-/// (from [`StripSums::for_blocks`]), read back by [`StripSums::totals`].
-pub(super) fn far_sums(sources: Sources, n: usize, strips: &mut [StripSums], rotation: bool) {
+/// The far-form sums (and above a floor, the image terms) of the spheres
+/// of the strips `wanted` of `sources` (the first `n` lanes; the rest
+/// padding), into `strips` (from [`StripSums::for_blocks`]), read back by
+/// [`StripSums::totals`].
+///
+/// Every strip is wanted alone; under `mpirun` a rank wants its own run
+/// of strips ([`crate::ranks`]), and runs only the tiles that touch one of
+/// them, whole, in the same rounds: each of its spheres then adds the same
+/// terms in the same order as when every strip is wanted, so the ranks'
+/// sums are one process's to the bit. A tile across two ranks is summed
+/// by both, each keeping its side; the other strips' sums are left zero or
+/// partial.
+pub(super) fn far_sums(
+    sources: Sources,
+    n: usize,
+    strips: &mut [StripSums],
+    wanted: Range<usize>,
+    rotation: bool,
+) {
     let spheres = |k: usize| (n - k * SPHERES_PER_STRIP).min(SPHERES_PER_STRIP);
-    strips
-        .par_iter_mut()
-        .enumerate()
-        .for_each(|(k, strip)| own_strip(sources.strip(k), spheres(k), strip, rotation));
+    strips.par_iter_mut().enumerate().for_each(|(k, strip)| {
+        if wanted.contains(&k) {
+            own_strip(sources.strip(k), spheres(k), strip, rotation)
+        } else {
+            strip.clear()
+        }
+    });
     let count = strips.len();
     for r in 0..rounds(count) {
-        pairs_in_parallel(strips, round(count, r), |p, q, target, source| {
+        let touching = round(count, r)
+            .into_iter()
+            .filter(|(p, q)| wanted.contains(p) || wanted.contains(q));
+        pairs_in_parallel(strips, touching, |p, q, target, source| {
             let tile_of_pq = Tile {
                 targets: sources.strip(p),
                 count: spheres(p),
@@ -163,7 +191,7 @@ pub(super) fn far_sums(sources: Sources, n: usize, strips: &mut [StripSums], rot
             tile(tile_of_pq, rotation)
         });
     }
-    strips.par_iter_mut().for_each(StripSums::combine);
+    strips[wanted].par_iter_mut().for_each(StripSums::combine);
 }
 
 /// Calls `work(p, q, &mut items[p], &mut items[q])` for every pair of

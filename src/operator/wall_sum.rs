@@ -94,8 +94,6 @@ pub(super) struct WallSourceBlock {
 /// The sources of the floor's sum and the damping of every sphere.
 pub(super) struct WallSources {
     pub(super) packed: PackedImages,
-    /// Each sphere's height for its wall terms.
-    pub(super) heights: Vec<f64>,
     /// Each sphere's damping: 1 unless it overlaps the floor.
     pub(super) damping: Vec<f64>,
 }
@@ -110,7 +108,6 @@ impl WallSources {
         let centres: Vec<[f64; 3]> = (0..p.len()).map(|j| [p.x[j], p.y[j], p.z[j]]).collect();
         Some(Box::new(Self {
             packed: PackedImages::pack(&slots, &centres, &heights, &p.radius),
-            heights,
             damping,
         }))
     }
@@ -147,12 +144,6 @@ pub(super) struct WallTarget<V> {
 }
 
 impl<V: Real> WallTarget<V> {
-    /// Sphere `i` of `p` at its wall height `h`.
-    #[inline(always)]
-    pub(super) fn of(p: &Particles, i: usize, h: f64) -> Self {
-        Self::at([p.x[i], p.y[i]], h, p.radius[i])
-    }
-
     /// The source in lane `l` of `block`.
     #[inline(always)]
     pub(super) fn of_lane(block: &WallSourceBlock, l: usize) -> Self {
