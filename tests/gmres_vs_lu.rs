@@ -1,5 +1,6 @@
-//! GMRES against the dense LU reference on the resistance problem, and
-//! GMRES's own contract (non-convergence, warm start, non-symmetric systems).
+//! GMRES against the dense LU reference on the resistance problem,
+//! GMRES's own contract (non-convergence, warm start, non-symmetric systems),
+//! and the two-level solve's independence of the thread count.
 
 mod common;
 
@@ -199,4 +200,47 @@ fn two_level_preconditioner_halves_iterations_and_keeps_the_answer() {
     // Both meet 1e-10 on a system with κ ≈ 10–100: they agree to ~1e-9.
     let diff: Vec<f64> = f1.iter().zip(&f2).map(|(a, b)| a - b).collect();
     assert!(solver::norm(&diff) / solver::norm(&f1) < 1e-8);
+}
+
+#[test]
+fn two_level_solve_is_bit_identical_for_any_thread_count() {
+    use sediment::precondition::{CoarseParams, TwoLevel};
+    // Enough groups that the coarse matrix (hundreds of rows) is factored
+    // in blocks, which faer would otherwise cut by the thread count.
+    let scene = sediment::scene::Scene::parse(
+        "[[cloud]]\ncount = 2000\ncloud_radius = 28.0\nseed = 5\n",
+        std::path::Path::new("<test>"),
+    )
+    .unwrap();
+    let p = &scene.particles;
+    let blocks = Blocks::Translation;
+    let op = DirectMobility::new(p, blocks);
+    let u = common::random_vector(41, op.dim());
+    let params = GmresParams {
+        tolerance: 1e-10,
+        ..Default::default()
+    };
+    let solve = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| {
+            let two_level = TwoLevel::new(p, blocks, &CoarseParams::default());
+            assert!(two_level.groups() > 200);
+            let mut f = vec![0.0; op.dim()];
+            gmres(&op, &two_level, &u, &mut f, &params).unwrap();
+            f
+        })
+    };
+    let one = solve(1);
+    for threads in [2, 3] {
+        let many = solve(threads);
+        assert!(
+            one.iter()
+                .zip(&many)
+                .all(|(a, b)| a.to_bits() == b.to_bits()),
+            "{threads} threads"
+        );
+    }
 }
