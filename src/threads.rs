@@ -1,6 +1,6 @@
 //! The worker threads of a computation: every parallel loop of the library
 //! runs in the current rayon pool, and [`with_threads`] gives a call a pool
-//! of its own size.
+//! of its own size; faer's dense kernels get [`dense_parallelism`].
 
 use crate::error::Error;
 
@@ -8,6 +8,22 @@ use crate::error::Error;
 /// this runs on, and low enough that a typing slip (`--threads 100000`) is
 /// refused at once instead of spawning threads for a minute.
 pub const MAX_THREADS: usize = 1024;
+
+/// The degree of parallelism given to faer's dense kernels (the reference
+/// LU, the dense product, the coarse space's Cholesky factors): a fixed
+/// number, not the pool's thread count. faer cuts its work by the degree
+/// it is given, and with the cuts the order of its sums, so a fixed degree
+/// gives the same bits on any number of threads, and under `mpirun` (one
+/// thread a rank) the one process's. The work still runs in the current
+/// pool, on at most this many of its threads at once; on two threads it
+/// costs nothing measurable (docs/PERFORMANCE_HISTORY.md, "The direct
+/// sum's ranks sum mutual tiles").
+pub const DENSE_DEGREE: usize = 8;
+
+/// [`DENSE_DEGREE`] as faer's parallelism.
+pub fn dense_parallelism() -> faer::Par {
+    faer::Par::rayon(DENSE_DEGREE)
+}
 
 /// Runs `f` in a rayon pool of `threads` workers (all cores when `None`),
 /// returning its result and the pool's size. `threads` must be 1 to

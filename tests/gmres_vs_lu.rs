@@ -1,6 +1,7 @@
 //! GMRES against the dense LU reference on the resistance problem,
 //! GMRES's own contract (non-convergence, warm start, non-symmetric systems),
-//! and the two-level solve's independence of the thread count.
+//! and the independence of the thread count of the two-level solve, the
+//! dense LU and the dense product.
 
 mod common;
 
@@ -241,6 +242,41 @@ fn two_level_solve_is_bit_identical_for_any_thread_count() {
                 .zip(&many)
                 .all(|(a, b)| a.to_bits() == b.to_bits()),
             "{threads} threads"
+        );
+    }
+}
+
+#[test]
+fn dense_lu_and_product_are_bit_identical_for_any_thread_count() {
+    // Large enough (3000 rows) that faer factors and multiplies in blocks.
+    let p = common::random_spheres(43, 1000, 0.5, 1.5, 40.0);
+    let blocks = Blocks::Translation;
+    let u = common::random_vector(44, blocks.dim(p.len()));
+    let solve = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| {
+            let dense = DenseMobility::assemble(&p, blocks);
+            let mut product = vec![0.0; u.len()];
+            dense.apply(&u, &mut product);
+            let dim = dense.dim();
+            let lu = DenseLu::factor(dense.into_column_major(), dim).unwrap();
+            (lu.solve(&u), product)
+        })
+    };
+    let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+    let (one_solution, one_product) = solve(1);
+    for threads in [2, 3] {
+        let (solution, product) = solve(threads);
+        assert!(
+            bits(&solution) == bits(&one_solution),
+            "LU, {threads} threads"
+        );
+        assert!(
+            bits(&product) == bits(&one_product),
+            "product, {threads} threads"
         );
     }
 }

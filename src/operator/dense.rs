@@ -6,7 +6,8 @@ use crate::kernel::wall::{WallPair, wall_blocks};
 use crate::kernel::{self, PairCoefficients};
 use crate::particles::Particles;
 use crate::solver::LinearOperator;
-use faer::{Accum, MatMut, MatRef, Par};
+use crate::threads::dense_parallelism;
+use faer::{Accum, MatMut, MatRef};
 use nalgebra::{Matrix3, Vector3};
 use rayon::prelude::*;
 
@@ -189,7 +190,14 @@ impl LinearOperator for DenseMobility {
         let dim = self.dim();
         let x = MatRef::from_column_major_slice(x, dim, 1);
         let y = MatMut::from_column_major_slice_mut(y, dim, 1);
-        faer::linalg::matmul::matmul(y, Accum::Replace, self.as_faer(), x, 1.0, Par::rayon(0));
+        faer::linalg::matmul::matmul(
+            y,
+            Accum::Replace,
+            self.as_faer(),
+            x,
+            1.0,
+            dense_parallelism(),
+        );
     }
 }
 

@@ -39,11 +39,12 @@ use crate::kernel::wall::{WallPair, wall_blocks};
 use crate::operator::Blocks;
 use crate::particles::Particles;
 use crate::solver::{Diagonal, Preconditioner};
+use crate::threads::dense_parallelism;
 use coarse::{Grid, GroupSums, Groups, members_of};
 use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
 use faer::linalg::cholesky::llt;
 use faer::linalg::solvers::{PartialPivLu, Solve};
-use faer::{Mat, MatMut, MatRef, Par};
+use faer::{Mat, MatMut, MatRef};
 use local::LocalBlocks;
 use rayon::prelude::*;
 
@@ -369,7 +370,7 @@ impl Factors {
             Self::Cholesky { lower, dim, .. } => llt::solve::solve_in_place(
                 MatRef::from_column_major_slice(lower, *dim, *dim),
                 x.as_mut(),
-                coarse_parallelism(),
+                dense_parallelism(),
                 MemStack::new(&mut MemBuffer::new(StackReq::EMPTY)),
             ),
             Self::Lu(f) => f.solve_in_place(x.as_mut()),
@@ -378,23 +379,11 @@ impl Factors {
     }
 }
 
-/// faer's parallelism for the coarse Cholesky factors and their solves: a
-/// fixed degree, not the pool's thread count. faer blocks its work by the
-/// degree it is given, and with the blocking the rounding, so a fixed one
-/// gives the same forces on any number of threads (and under `mpirun`,
-/// whose ranks run one thread each, the one process's); eight ways cost
-/// nothing measurable on two threads (docs/PERFORMANCE_HISTORY.md, "The
-/// direct sum's ranks sum mutual tiles") and cap the factorisation's
-/// parallelism at eight threads.
-fn coarse_parallelism() -> Par {
-    Par::rayon(8)
-}
-
 /// Overwrites the lower triangle of the `dim × dim` matrix `lower`
 /// (column-major) with `L` of its `L Lᵀ` and zeroes its upper triangle;
 /// `false` if the matrix is not positive definite in precision `T`.
 fn cholesky_in_place<T: Entry>(lower: &mut [T], dim: usize) -> bool {
-    let par = coarse_parallelism();
+    let par = dense_parallelism();
     let mut scratch = MemBuffer::new(llt::factor::cholesky_in_place_scratch::<T>(
         dim,
         par,

@@ -5,10 +5,11 @@
 //! backend"): faer's parallel LU against nalgebra's on a 6000 × 6000 system.
 
 use super::SolverError;
+use crate::threads::dense_parallelism;
 use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::linalg::lu::partial_pivoting::{factor, solve};
 use faer::perm::PermRef;
-use faer::{MatMut, MatRef, Par};
+use faer::{MatMut, MatRef};
 
 /// An LU factorisation `P A = L U`, stored in place of `A`.
 pub struct DenseLu {
@@ -38,12 +39,13 @@ pub fn check_fits(needed: u64) -> Result<(), SolverError> {
 
 impl DenseLu {
     /// Factors the column-major `dim × dim` matrix in `data` in place, with
-    /// the threads of the current rayon pool. A matrix that is singular to
-    /// working precision, a pivot `|u_kk| ≤ dim · ε · max_k |u_kk|` (or a
+    /// the threads of the current rayon pool, the work cut a fixed number
+    /// of ways ([`dense_parallelism`]). A matrix singular to working
+    /// precision, a pivot `|u_kk| ≤ dim · ε · max_k |u_kk|` (or a
     /// non-finite entry), is refused: its solutions would be noise.
     pub fn factor(mut data: Vec<f64>, dim: usize) -> Result<Self, SolverError> {
         assert_eq!(data.len(), dim * dim, "matrix size");
-        let par = Par::rayon(0);
+        let par = dense_parallelism();
         let mut perm_forward = vec![0usize; dim];
         let mut perm_inverse = vec![0usize; dim];
         let mut scratch = MemBuffer::new(factor::lu_in_place_scratch::<usize, f64>(
@@ -82,7 +84,7 @@ impl DenseLu {
     /// Solves `A x = b`.
     pub fn solve(&self, b: &[f64]) -> Vec<f64> {
         assert_eq!(b.len(), self.dim, "right-hand side length");
-        let par = Par::rayon(0);
+        let par = dense_parallelism();
         let mut x = b.to_vec();
         let lu = MatRef::from_column_major_slice(&self.factors, self.dim, self.dim);
         // SAFETY of indices: the permutation came from `lu_in_place` on this matrix.
