@@ -5,9 +5,12 @@
 
 mod common;
 
+use sediment::Particles;
 use sediment::operator::{Blocks, DenseMobility, DirectMobility};
-use sediment::precondition::self_resistance;
+use sediment::precondition::{CoarseParams, TwoLevel, self_resistance};
+use sediment::scene::Scene;
 use sediment::solver::{self, DenseLu, GmresParams, Identity, LinearOperator, SolverError, gmres};
+use std::path::Path;
 
 #[test]
 fn gmres_equals_lu_on_a_500_sphere_polydisperse_cloud_with_rotation() {
@@ -168,17 +171,19 @@ fn zero_right_hand_side_gives_zero() {
     assert!(x.iter().all(|&v| v == 0.0));
 }
 
+/// The spheres of a scene holding the one `[[cloud]]` table `cloud`.
+fn cloud(cloud: &str) -> Particles {
+    let text = format!("[[cloud]]\n{cloud}");
+    Scene::parse(&text, Path::new("<test>"))
+        .expect("a valid cloud")
+        .particles
+}
+
 #[test]
 fn two_level_preconditioner_halves_iterations_and_keeps_the_answer() {
-    use sediment::precondition::{CoarseParams, TwoLevel};
     // A dilute random cloud in a ball: its collective modes make the plain
     // scaled system need many iterations.
-    let scene = sediment::scene::Scene::parse(
-        "[[cloud]]\ncount = 600\ncloud_radius = 30.0\nradius_range = [0.5, 1.5]\nseed = 3\n",
-        std::path::Path::new("<test>"),
-    )
-    .unwrap();
-    let p = &scene.particles;
+    let p = &cloud("count = 600\ncloud_radius = 30.0\nradius_range = [0.5, 1.5]\nseed = 3\n");
     let blocks = Blocks::TranslationRotation;
     let op = DirectMobility::new(p, blocks);
     let u = common::random_vector(40, op.dim());
@@ -205,28 +210,15 @@ fn two_level_preconditioner_halves_iterations_and_keeps_the_answer() {
 
 #[test]
 fn two_level_solve_is_bit_identical_for_any_thread_count() {
-    use sediment::precondition::{CoarseParams, TwoLevel};
     // Enough groups that the coarse matrix (hundreds of rows) is factored
     // in blocks, which faer would otherwise cut by the thread count.
-    let scene = sediment::scene::Scene::parse(
-        "[[cloud]]\ncount = 2000\ncloud_radius = 28.0\nseed = 5\n",
-        std::path::Path::new("<test>"),
-    )
-    .unwrap();
-    let p = &scene.particles;
+    let p = &cloud("count = 2000\ncloud_radius = 28.0\nseed = 5\n");
     let blocks = Blocks::Translation;
     let op = DirectMobility::new(p, blocks);
     let u = common::random_vector(41, op.dim());
-    let params = GmresParams {
-        tolerance: 1e-10,
-        ..Default::default()
-    };
+    let params = GmresParams::default();
     let solve = |threads: usize| {
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .unwrap();
-        pool.install(|| {
+        common::in_pool(threads, || {
             let two_level = TwoLevel::new(p, blocks, &CoarseParams::default());
             assert!(two_level.groups() > 200);
             let mut f = vec![0.0; op.dim()];
@@ -236,11 +228,8 @@ fn two_level_solve_is_bit_identical_for_any_thread_count() {
     };
     let one = solve(1);
     for threads in [2, 3] {
-        let many = solve(threads);
         assert!(
-            one.iter()
-                .zip(&many)
-                .all(|(a, b)| a.to_bits() == b.to_bits()),
+            common::same_bits(&solve(threads), &one),
             "{threads} threads"
         );
     }

@@ -78,12 +78,8 @@ fn every_count_of_strips_gives_the_dense_product() {
 }
 
 fn product_with_threads(op: &DirectMobility, x: &[f64], threads: usize) -> Vec<f64> {
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .build()
-        .unwrap();
     let mut y = vec![0.0; x.len()];
-    pool.install(|| op.apply(x, &mut y));
+    common::in_pool(threads, || op.apply(x, &mut y));
     y
 }
 
@@ -97,9 +93,7 @@ fn direct_product_is_bit_identical_for_any_thread_count() {
         for threads in [2, 3] {
             let many = product_with_threads(&op, &x, threads);
             assert!(
-                one.iter()
-                    .zip(&many)
-                    .all(|(a, b)| a.to_bits() == b.to_bits()),
+                common::same_bits(&many, &one),
                 "{blocks:?}, {threads} threads"
             );
         }

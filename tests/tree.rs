@@ -197,11 +197,9 @@ fn one_and_two_threads_give_identical_bits() {
     let blocks = Blocks::TranslationRotation;
     let v = loads(&p, blocks);
     let run = |threads| {
-        rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .unwrap()
-            .install(|| product(&TreeMobility::new(&p, blocks, TreeParams::default()), &v))
+        common::in_pool(threads, || {
+            product(&TreeMobility::new(&p, blocks, TreeParams::default()), &v)
+        })
     };
     assert_eq!(run(1), run(2));
 }

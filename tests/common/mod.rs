@@ -56,3 +56,17 @@ pub fn tree(
     };
     sediment::operator::TreeMobility::new(p, blocks, params)
 }
+
+/// `f` run in a rayon pool of its own with `threads` workers.
+pub fn in_pool<T: Send>(threads: usize, f: impl FnOnce() -> T + Send) -> T {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .expect("a pool of a few threads")
+        .install(f)
+}
+
+/// Whether `a` and `b` hold the same numbers to the bit.
+pub fn same_bits(a: &[f64], b: &[f64]) -> bool {
+    a.len() == b.len() && a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits())
+}
