@@ -153,9 +153,9 @@ impl<'a> Sources<'a> {
 /// padding), into `strips` (from [`StripSums::for_blocks`]), read back by
 /// [`StripSums::totals`].
 ///
-/// Every strip is wanted alone; under `mpirun` a rank wants its own run
-/// of strips ([`crate::ranks`]), and runs only the tiles that touch one of
-/// them, whole, in the same rounds: each of its spheres then adds the same
+/// One process wants every strip; under `mpirun` a rank wants its own
+/// run of strips ([`crate::ranks`]), and runs only the tiles that touch one
+/// of them, whole, in the same rounds: each of its spheres then adds the same
 /// terms in the same order as when every strip is wanted, so the ranks'
 /// sums are one process's to the bit. A tile across two ranks is summed
 /// by both, each keeping its side; the other strips' sums are left zero or
